@@ -1,0 +1,140 @@
+"""The ``visuotactile`` command (the contract of DESIGN.md).
+
+Each subcommand's flags are declared here, in one block per command, and its work is done by
+a ``run_cli(args) -> int`` function in the module that owns the concept; that module is
+imported only when its command runs, so ``visuotactile --help`` stays fast and the heavy
+optional parts (torch, MuJoCo) load only where they are used.
+
+Bad input raises :class:`visuotactile.errors.InputError`; it is printed as one line on stderr
+and the command exits with status 2, never with a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from .errors import InputError
+
+__all__ = ["main", "build_parser"]
+
+
+def _dispatch(module: str, func: str = "run_cli"):
+    def run(args):
+        mod = importlib.import_module(f"visuotactile.{module}")
+        return getattr(mod, func)(args)
+    return run
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="visuotactile",
+        description="Visuo-tactile shape completion and grasp planning (ICRA 2019, reimplemented).")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    # ---------------------------------------------------------------- demo
+    p = sub.add_parser("demo", help="run the main job on built-in procedural objects")
+    p.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=_dispatch("experiments.demo"))
+
+    # ---------------------------------------------------------------- dataset
+    p = sub.add_parser("dataset", help="build or inspect a triplet dataset (HDF5)")
+    dsub = p.add_subparsers(dest="dataset_command", metavar="ACTION")
+    dsub.required = True
+    b = dsub.add_parser("build", help="render views, simulate touch, voxelise truth")
+    src = b.add_mutually_exclusive_group(required=True)
+    src.add_argument("--meshes", help="folder of meshes (.stl/.ply/.obj, or the YCB layout)")
+    src.add_argument("--shapes", type=int, metavar="N", help="N objects of the paper's geometric-shapes set")
+    src.add_argument("--procedural", type=int, metavar="N", help="N procedural household-like objects")
+    b.add_argument("--out", required=True, help="output FILE.h5")
+    b.add_argument("--views-per-mesh", type=int, default=None,
+                   help="views sampled per mesh from the paper's 726 orientations (default: all 726)")
+    b.add_argument("--holdout-meshes", type=float, default=0.2, metavar="FRACTION",
+                   help="fraction of meshes kept out of training (default 0.2)")
+    b.add_argument("--holdout-views", type=float, default=0.2, metavar="FRACTION",
+                   help="fraction of training meshes' views kept as holdout views (default 0.2)")
+    b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--workers", type=int, default=None, help="worker processes (default: CPU count)")
+    b.add_argument("--noise", choices=["none", "kinect"], default="none")
+    b.add_argument("--touches", type=int, default=40, help="Algorithm 1 touch samples per view")
+    b.set_defaults(func=_dispatch("dataset.build"))
+    i = dsub.add_parser("info", help="counts per split, occupancy statistics, build configuration")
+    i.add_argument("file")
+    i.set_defaults(func=_dispatch("dataset.info"))
+
+    # ---------------------------------------------------------------- train
+    p = sub.add_parser("train", help="train a completion network")
+    p.add_argument("--data", required=True, help="dataset FILE.h5")
+    p.add_argument("--inputs", choices=["depth", "tactile", "depth+tactile"], default="depth+tactile")
+    p.add_argument("--out", required=True, help="output MODEL.pt")
+    p.add_argument("--arch", default=None, help="architecture name (default: the project's own)")
+    p.add_argument("--steps", type=int, default=None)
+    p.add_argument("--batch-size", type=int, default=32)
+    p.add_argument("--lr", type=float, default=1e-4)
+    p.add_argument("--eval-every", type=int, default=None)
+    p.add_argument("--channels", choices=["merged", "separate"], default="merged",
+                   help="one merged occupancy channel (the paper) or depth and touch as two channels")
+    p.add_argument("--width", type=float, default=None, help="width factor of the architecture")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--device", default=None, help="torch device (default: cuda if present)")
+    p.add_argument("--threads", type=int, default=None)
+    p.set_defaults(func=_dispatch("train"))
+
+    # ---------------------------------------------------------------- complete
+    p = sub.add_parser("complete", help="complete a shape from a depth cloud and optional touches")
+    p.add_argument("--depth", required=True, help="depth CLOUD (.ply, .pcd, .xyz, .npy), camera frame, metres")
+    p.add_argument("--tactile", default=None, help="tactile CLOUD")
+    p.add_argument("--method", default="cnn")
+    p.add_argument("--model", default=None, help="MODEL.pt (default: the shipped weights)")
+    p.add_argument("--out", required=True, help="output MESH (.ply, .obj, .stl)")
+    p.add_argument("--report", default=None, help="write a JSON report with timings")
+    p.set_defaults(func=_dispatch("completion.command"))
+
+    # ---------------------------------------------------------------- evaluate
+    p = sub.add_parser("evaluate", help="the paper's Tables I, II and V (time) over a folder of meshes")
+    p.add_argument("--meshes", required=True)
+    p.add_argument("--views", type=int, default=3)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--methods", default="cnn,depth-cnn,partial,convex-hull,gpis")
+    p.add_argument("--noise", choices=["none", "kinect"], default="none")
+    p.add_argument("--touch", choices=["algorithm1", "hand"], default="algorithm1")
+    p.add_argument("--out", required=True, help="RESULTS.json")
+    p.set_defaults(func=_dispatch("experiments.evaluate"))
+
+    # ---------------------------------------------------------------- grasp
+    p = sub.add_parser("grasp", help="grasp experiments")
+    gsub = p.add_subparsers(dest="grasp_command", metavar="ACTION")
+    gsub.required = True
+    g = gsub.add_parser("evaluate", help="the paper's Tables III, IV and V (grasping)")
+    g.add_argument("--meshes", required=True)
+    g.add_argument("--views", type=int, default=2)
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--methods", default="cnn,depth-cnn,partial,convex-hull,gpis")
+    g.add_argument("--out", required=True, help="GRASPS.json")
+    g.set_defaults(func=_dispatch("grasping.evaluate"))
+
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        rc = args.func(args)
+    except InputError as exc:
+        print(f"visuotactile {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except FileNotFoundError as exc:
+        print(f"visuotactile {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"visuotactile {args.command}: interrupted; re-run the same command to resume",
+              file=sys.stderr)
+        return 130
+    return int(rc or 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
