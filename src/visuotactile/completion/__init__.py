@@ -1,1 +1,23 @@
-"""completion"""
+"""Shape completion: every method behind one call, :func:`complete`.
+
+>>> from visuotactile.completion import complete          # doctest: +SKIP
+>>> result = complete(depth, touches, method="cnn")         # doctest: +SKIP
+>>> result.mesh, result.timings["total"]                    # doctest: +SKIP
+
+The methods of Watkins-Valls, Varley and Allen (ICRA 2019), each a module that registers
+itself: ``cnn`` and ``depth-cnn`` (:mod:`.cnn`, the 3D CNN with and without touch),
+``partial`` (:mod:`.partial`), ``convex-hull`` (:mod:`.hull`) and ``gpis`` (:mod:`.gpis`).
+The CNN's 40^3 probabilities become a mesh in :mod:`.surface`.
+"""
+from importlib import import_module
+
+from .base import METHODS, Completion, check_inputs, complete, register
+
+#: the modules whose import registers the methods; a new method adds its module here
+METHOD_MODULES = ("partial", "hull", "gpis", "cnn")
+
+for _name in METHOD_MODULES:
+    import_module(f"{__name__}.{_name}")
+del _name
+
+__all__ = ["complete", "Completion", "METHODS", "register", "check_inputs", "METHOD_MODULES"]

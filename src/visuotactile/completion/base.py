@@ -1,0 +1,256 @@
+"""One interface for every completion method: :func:`complete` and :class:`Completion`.
+
+A method is a function ``method(depth, tactile, grid, stopwatch, *, options...) -> Completion``
+registered under a name with :func:`register`. It receives clouds already checked by
+:func:`complete` (finite, in the camera's optical frame, metres, touches inside the grid) and
+the :class:`~visuotactile.grid.VoxelGrid` of the depth cloud, and returns its mesh in that
+camera frame; :func:`complete` maps the mesh back to the input's frame and adds the total
+time. Adding a method means adding one module that registers itself and naming it in
+:data:`visuotactile.completion.METHOD_MODULES`.
+"""
+from __future__ import annotations
+
+import inspect
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+import numpy as np
+import trimesh
+
+from ..errors import InputError
+from ..grid import VoxelGrid
+
+__all__ = ["Completion", "Stopwatch", "register", "METHODS", "complete", "check_inputs",
+           "MIN_DEPTH_POINTS", "MAX_EXTENT"]
+
+#: fewest finite depth points a completion is attempted from
+MIN_DEPTH_POINTS = 10
+#: largest extent (metres) a depth cloud of one object may have; more means millimetres
+MAX_EXTENT = 2.0
+
+#: registry: method name -> function (filled by :func:`register`)
+METHODS: dict[str, Callable[..., "Completion"]] = {}
+
+
+@dataclass
+class Completion:
+    """The result of a completion method.
+
+    Attributes
+    ----------
+    mesh : trimesh.Trimesh
+        The completed shape in the frame of the input clouds, metres.
+    method : str
+        Name of the method that made it.
+    grid : VoxelGrid or None
+        The 40^3 grid of the depth cloud (camera frame) the method worked on.
+    occupancy : (40, 40, 40) bool or None
+        The method's solid occupancy on ``grid`` (for the CNNs the network's output
+        thresholded at 0.5), for the paper's 40^3 Jaccard.
+    probabilities : (40, 40, 40) float32 or None
+        The network's occupancy probabilities (CNN methods only).
+    timings : dict
+        Seconds per stage, including ``"total"``.
+    warnings : list of str
+        What was dropped or repaired on the way (non-finite rows, touches outside the grid).
+    """
+
+    mesh: trimesh.Trimesh
+    method: str
+    grid: Optional[VoxelGrid] = None
+    occupancy: Optional[np.ndarray] = None
+    probabilities: Optional[np.ndarray] = None
+    timings: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
+
+
+class Stopwatch:
+    """Wall time per named stage, accumulated into a dict (``perf_counter`` based).
+
+    Examples
+    --------
+    >>> sw = Stopwatch()
+    >>> with sw("voxelize"):
+    ...     pass
+    >>> list(sw.timings)
+    ['voxelize']
+    """
+
+    def __init__(self):
+        self.timings: dict = {}
+
+    @contextmanager
+    def __call__(self, stage: str):
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.timings[stage] = self.timings.get(stage, 0.0) + time.perf_counter() - t0
+
+
+def register(name: str):
+    """Decorator: register a completion method under ``name``.
+
+    Parameters
+    ----------
+    name : str
+        The name :func:`complete` and the command line select it by (e.g. ``"gpis"``).
+    """
+    def deco(func):
+        if name in METHODS and METHODS[name] is not func:
+            raise ValueError(f"completion method {name!r} is registered twice")
+        METHODS[name] = func
+        return func
+    return deco
+
+
+def _finite_cloud(points, name: str, warnings: list) -> np.ndarray:
+    try:
+        pts = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} cloud must be an (N, 3) array of numbers: {exc}") from None
+    if pts.size == 0:
+        return np.zeros((0, 3))
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise InputError(f"{name} cloud must be an (N, 3) array of x, y, z; got shape {pts.shape}")
+    finite = np.all(np.isfinite(pts), axis=1)
+    if not finite.all():
+        warnings.append(f"dropped {int((~finite).sum())} of {len(pts)} {name} points "
+                        "that are not finite")
+    return pts[finite]
+
+
+def check_inputs(depth_points, tactile_points=None):
+    """Validate the clouds of a completion and place the grid.
+
+    Parameters
+    ----------
+    depth_points : (N, 3) float
+        Depth cloud, camera optical frame, metres.
+    tactile_points : (K, 3) float or None
+        Tactile contacts in the same frame.
+
+    Returns
+    -------
+    depth : (N', 3) float
+        The finite depth points.
+    tactile : (K', 3) float
+        The finite touches inside the grid (possibly none).
+    grid : VoxelGrid
+        The grid of the depth cloud.
+    warnings : list of str
+
+    Raises
+    ------
+    InputError
+        Fewer than :data:`MIN_DEPTH_POINTS` finite depth points, a cloud wider than
+        :data:`MAX_EXTENT` (millimetres saved as metres), points at or behind the camera,
+        or touches that all fall outside the grid.
+    """
+    warnings: list = []
+    depth = _finite_cloud(depth_points, "depth", warnings)
+    if len(depth) < MIN_DEPTH_POINTS:
+        raise InputError(f"depth cloud has {len(depth)} finite points; "
+                         f"need at least {MIN_DEPTH_POINTS}")
+    extent = float(np.ptp(depth, axis=0).max())
+    if extent > MAX_EXTENT:
+        raise InputError(f"depth cloud spans {extent:.3g} m; expected one object in metres "
+                         f"(under {MAX_EXTENT:g} m) -- was the cloud saved in millimetres?")
+    behind = int(np.count_nonzero(depth[:, 2] <= 0))
+    if behind:
+        raise InputError(f"{behind} depth points lie at or behind the camera (z <= 0); the cloud "
+                         "must be in the camera's optical frame (+z away from the camera), "
+                         "or pass camera_pose")
+    grid = VoxelGrid.from_points(depth)
+
+    tactile = np.zeros((0, 3))
+    if tactile_points is not None:
+        tactile = _finite_cloud(tactile_points, "tactile", warnings)
+        if len(tactile):
+            _, ins = grid.points_to_indices(tactile, return_mask=True)
+            if not ins.any():
+                lo, hi = grid.bounds
+                raise InputError(
+                    f"all {len(tactile)} tactile points lie outside the depth cloud's grid "
+                    f"({np.round(lo, 3).tolist()} to {np.round(hi, 3).tolist()} m); touches "
+                    "must be in the depth cloud's frame and units (metres)")
+            if not ins.all():
+                warnings.append(f"dropped {int((~ins).sum())} of {len(tactile)} tactile points "
+                                "outside the grid")
+            tactile = tactile[ins]
+    return depth, tactile, grid, warnings
+
+
+def _check_options(method: str, options: dict) -> None:
+    """Unknown option names are a user error, not a TypeError deep inside a method."""
+    params = inspect.signature(METHODS[method]).parameters
+    known = [p.name for p in params.values() if p.kind is p.KEYWORD_ONLY]
+    unknown = sorted(set(options) - set(known))
+    if unknown:
+        raise InputError(f"method {method!r} has no option {', '.join(map(repr, unknown))}; "
+                         f"its options are {', '.join(known) or 'none'}")
+
+
+def _transform(points: np.ndarray, T: np.ndarray) -> np.ndarray:
+    return points @ T[:3, :3].T + T[:3, 3]
+
+
+def complete(depth_points, tactile_points=None, method: str = "cnn", camera_pose=None,
+             **options) -> Completion:
+    """Complete an object's shape from a depth view and optional tactile contacts.
+
+    Parameters
+    ----------
+    depth_points : (N, 3) float
+        The observed (partial) cloud of one object, metres, in the camera's optical frame
+        (+z away from the camera, +x right, +y down) unless ``camera_pose`` is given.
+        Non-finite rows are dropped (with a warning).
+    tactile_points : (K, 3) float, optional
+        Contact points in the same frame; those outside the depth cloud's grid are dropped.
+    method : str
+        A registered method: ``"cnn"`` (depth + touch network, the paper's), ``"depth-cnn"``,
+        ``"partial"``, ``"convex-hull"``, ``"gpis"``; see :data:`METHODS`.
+    camera_pose : (4, 4) float, optional
+        Pose of the camera in the frame of the clouds (camera-to-input transform). The
+        clouds are moved into the camera frame for the method and the mesh moved back.
+    **options
+        Passed to the method (e.g. ``model=`` and ``surface=`` for the CNNs, ``n=`` for GPIS).
+
+    Returns
+    -------
+    Completion
+        ``mesh`` in the input's frame; ``timings["total"]`` is the wall time of this call.
+
+    Raises
+    ------
+    InputError
+        Unknown method or bad clouds (see :func:`check_inputs`).
+    """
+    t0 = time.perf_counter()
+    if method not in METHODS:
+        raise InputError(f"unknown completion method {method!r}; expected one of "
+                         f"{', '.join(sorted(METHODS))}")
+    _check_options(method, options)
+    pose = None
+    if camera_pose is not None:
+        pose = np.asarray(camera_pose, dtype=np.float64)
+        if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
+            raise InputError(f"camera_pose must be a finite 4x4 transform; got shape {pose.shape}")
+        inv = np.linalg.inv(pose)
+        depth_points = _transform(np.asarray(depth_points, dtype=np.float64).reshape(-1, 3), inv)
+        if tactile_points is not None:
+            tactile_points = _transform(
+                np.asarray(tactile_points, dtype=np.float64).reshape(-1, 3), inv)
+    sw = Stopwatch()
+    with sw("validate"):
+        depth, tactile, grid, warnings = check_inputs(depth_points, tactile_points)
+    result = METHODS[method](depth, tactile, grid, sw, **options)
+    if pose is not None:
+        result.mesh.apply_transform(pose)
+    result.method = method
+    result.warnings = warnings + list(result.warnings)
+    result.timings = dict(sw.timings)
+    result.timings["total"] = time.perf_counter() - t0
+    return result

@@ -1,0 +1,444 @@
+"""Building triplet files: render views, voxelise them, simulate touch.
+
+This is the data pipeline of Varley et al. 2017 and Watkins-Valls et al. 2019 (REFERENCE.md
+sections 1-3): every mesh is posed in the paper's grid of orientations 1 m in front of a
+simulated Kinect, each view's depth cloud places a camera-aligned 40^3 grid, the mesh is
+voxelised solid on that same grid, Algorithm 1 touches the ground truth from behind, and
+the view is kept only if its depth fills at least 100 voxels of which at least 80 % lie
+inside the truth.
+
+The unit of work is a mesh.  Workers process meshes independently, each result is saved
+atomically as a part file in ``OUT.parts/``, and the final HDF5 file is assembled from the
+parts in mesh order and renamed into place.  Re-running the same command therefore resumes
+(finished meshes are not redone), an interrupted build never leaves a half-written dataset,
+and, as every random draw is seeded by (seed, mesh), a resumed build gives the same file as
+an uninterrupted one.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import os
+import shutil
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from .. import __version__
+from ..errors import InputError
+from ..grid import ANCHOR, FILL_FRACTION, GRID_DIM, VoxelGrid, pack
+from .format import FORMAT_VERSION, SPLIT_CODES
+
+log = logging.getLogger(__name__)
+
+__all__ = ["BuildConfig", "MeshSpec", "mesh_specs", "build_dataset", "process_mesh",
+           "assign_mesh_splits", "run_cli"]
+
+MIN_DEPTH_VOXELS = 100
+MIN_INSIDE_FRACTION = 0.8
+STAGES = ("load", "render", "voxelize", "touch")
+
+
+@dataclass(frozen=True)
+class MeshSpec:
+    """Where one mesh comes from, small enough to send to a worker process.
+
+    ``kind`` is ``"file"`` (``ref`` a path), ``"shape"`` or ``"procedural"`` (``ref`` the
+    object's seed in its generator).
+    """
+
+    name: str
+    kind: str
+    ref: str
+
+
+@dataclass
+class BuildConfig:
+    """Everything that determines a dataset's content (stored in the file)."""
+
+    source: str
+    views_per_mesh: Optional[int] = None
+    holdout_meshes: float = 0.2
+    holdout_views: float = 0.2
+    seed: int = 0
+    noise: str = "none"
+    touches: int = 40
+    min_depth_voxels: int = MIN_DEPTH_VOXELS
+    min_inside_fraction: float = MIN_INSIDE_FRACTION
+    grid: dict = field(default_factory=lambda: {"dim": GRID_DIM, "anchor": list(ANCHOR),
+                                                "fill": FILL_FRACTION})
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), sort_keys=True)
+
+
+# ----------------------------------------------------------------------------- sources
+def mesh_specs(meshes: Optional[str] = None, shapes: Optional[int] = None,
+               procedural: Optional[int] = None, seed: int = 0) -> list:
+    """The meshes of a build, as :class:`MeshSpec` in a fixed order.
+
+    Parameters
+    ----------
+    meshes : str, optional
+        A folder of meshes (see :func:`visuotactile.objects.folder.list_meshes`).
+    shapes : int, optional
+        Number of objects of the geometric-shapes set.
+    procedural : int, optional
+        Number of procedural household objects.
+    seed : int
+        Seed of the generated sets.
+    """
+    if sum(x is not None for x in (meshes, shapes, procedural)) != 1:
+        raise InputError("give exactly one source: --meshes DIR, --shapes N or --procedural N")
+    if meshes is not None:
+        from ..objects.folder import list_meshes
+        return [MeshSpec(s.name, "file", str(s.path)) for s in list_meshes(meshes)]
+    n = shapes if shapes is not None else procedural
+    if n < 1:
+        raise InputError(f"number of objects must be at least 1; got {n}")
+    kind = "shape" if shapes is not None else "procedural"
+    # Each object's generator seed is derived from (seed, i) so that object i does not
+    # depend on how many objects are asked for.
+    seeds = [int(np.random.SeedSequence([seed, i]).generate_state(1)[0]) for i in range(n)]
+    return [MeshSpec(f"{kind}_{i:05d}", kind, str(s)) for i, s in enumerate(seeds)]
+
+
+def load_spec(spec: MeshSpec):
+    """The (centred) mesh of a spec, and the view orientations its kind asks for (or None)."""
+    if spec.kind == "file":
+        from ..objects.folder import load_mesh
+        return load_mesh(spec.ref), None
+    if spec.kind == "shape":
+        from ..objects.shapes import geometric_shape
+        _, mesh = geometric_shape(int(spec.ref))
+        return mesh, "shape"
+    if spec.kind == "procedural":
+        from ..objects.procedural import procedural_object
+        _, mesh = procedural_object(int(spec.ref))
+        return mesh, None
+    raise InputError(f"unknown mesh source kind {spec.kind!r}")
+
+
+def assign_mesh_splits(names, fraction: float, seed: int) -> np.ndarray:
+    """Seeded choice of holdout meshes: a split code (0 train, 2 holdout_mesh) per mesh.
+
+    ``round(fraction * n)`` meshes are held out, at least one when ``fraction > 0`` and there
+    are at least two meshes, and never all of them.
+    """
+    n = len(names)
+    if not 0.0 <= fraction < 1.0:
+        raise InputError(f"--holdout-meshes must be in [0, 1); got {fraction}")
+    k = int(round(fraction * n))
+    if fraction > 0 and n >= 2:
+        k = min(max(k, 1), n - 1)
+    codes = np.zeros(n, dtype=np.uint8)
+    # Sorted names make the choice independent of the order files were listed in.
+    order = np.argsort(np.asarray(names, dtype=object).astype(str))
+    rng = np.random.default_rng([seed, 0x5EED])
+    codes[order[rng.permutation(n)[:k]]] = SPLIT_CODES["holdout_mesh"]
+    return codes
+
+
+# ----------------------------------------------------------------------------- one mesh
+def _view_orientations(config: BuildConfig, rng, kind: Optional[str]):
+    from ..sensing.camera import sample_views, view_orientations
+    if kind == "shape":
+        from ..objects.shapes import shape_views
+        n = config.views_per_mesh or 20
+        rpy = np.asarray(shape_views(n, seed=rng), dtype=np.float64).reshape(-1, 3)
+        return rpy, np.full(len(rpy), -1, dtype=np.int32)
+    idx = sample_views(config.views_per_mesh, seed=rng)
+    return view_orientations()[idx], idx.astype(np.int32)
+
+
+def process_mesh(spec: MeshSpec, config: BuildConfig, mesh_split: int, mesh_seed) -> dict:
+    """Render, voxelise and touch every view of one mesh.
+
+    Returns
+    -------
+    dict
+        ``status`` ("ok" or "skipped: reason"), per-view arrays (see
+        :mod:`visuotactile.dataset.format`), ``n_rendered`` and per-stage seconds ``timing``.
+    """
+    import trimesh
+
+    from ..sensing.camera import Camera, object_pose, render_depth
+    from ..sensing.noise import KinectNoise
+    from ..sensing.touch import algorithm1
+    from ..voxelize import solid_occupancy
+
+    timing = dict.fromkeys(STAGES, 0.0)
+    t0 = time.perf_counter()
+    try:
+        mesh, kind = load_spec(spec)
+    except InputError as exc:
+        return {"status": f"skipped: {exc}", "timing": timing, "n_rendered": 0}
+    except Exception as exc:  # a corrupt file must not stop a build of thousands
+        return {"status": f"skipped: unreadable mesh ({type(exc).__name__}: {exc})",
+                "timing": timing, "n_rendered": 0}
+    timing["load"] += time.perf_counter() - t0
+
+    camera = Camera()
+    noise = KinectNoise() if config.noise == "kinect" else None
+    rng = np.random.default_rng(mesh_seed)
+    rpys, view_idx = _view_orientations(config, rng, kind)
+    n_views = len(rpys)
+    # The holdout views of a training mesh: a seeded 20 % of its views.
+    view_split = np.full(n_views, mesh_split, dtype=np.uint8)
+    if mesh_split == SPLIT_CODES["train"] and config.holdout_views > 0:
+        k = int(round(config.holdout_views * n_views))
+        view_split[rng.permutation(n_views)[:k]] = SPLIT_CODES["holdout_view"]
+    view_seeds = rng.integers(0, 2**63 - 1, size=(n_views, 2))
+
+    rows = {k: [] for k in ("depth", "tactile", "truth", "touch_points", "split", "view_index",
+                            "rpy", "object_to_camera", "grid_center", "voxel_size")}
+    for i in range(n_views):
+        pose = object_pose(rpys[i], camera)
+        t = time.perf_counter()
+        pts = render_depth(mesh, camera, noise=noise, seed=int(view_seeds[i, 0]), pose=pose)
+        timing["render"] += time.perf_counter() - t
+        if len(pts) < 2:
+            continue
+        t = time.perf_counter()
+        try:
+            grid = VoxelGrid.from_points(pts)
+        except InputError:
+            continue
+        depth = grid.voxelize(pts)
+        if depth.sum() < config.min_depth_voxels:
+            timing["voxelize"] += time.perf_counter() - t
+            continue
+        posed = trimesh.Trimesh(mesh.vertices @ pose[:3, :3].T + pose[:3, 3], mesh.faces,
+                                process=False)
+        truth = solid_occupancy(posed, grid)
+        timing["voxelize"] += time.perf_counter() - t
+        if (depth & truth).sum() < config.min_inside_fraction * depth.sum():
+            continue
+        t = time.perf_counter()
+        touch = algorithm1(truth, grid, n=config.touches, seed=int(view_seeds[i, 1]))
+        tactile = grid.voxelize(touch)
+        padded = np.full((config.touches, 3), np.nan, dtype=np.float32)
+        padded[:len(touch)] = touch
+        timing["touch"] += time.perf_counter() - t
+        rows["depth"].append(pack(depth))
+        rows["tactile"].append(pack(tactile))
+        rows["truth"].append(pack(truth))
+        rows["touch_points"].append(padded)
+        rows["split"].append(view_split[i])
+        rows["view_index"].append(view_idx[i])
+        rows["rpy"].append(rpys[i].astype(np.float32))
+        rows["object_to_camera"].append(pose)
+        rows["grid_center"].append(grid.center)
+        rows["voxel_size"].append(grid.voxel_size)
+
+    n_kept = len(rows["depth"])
+    out = {"status": "ok" if n_kept else "skipped: no view passed the filter (>= "
+           f"{config.min_depth_voxels} depth voxels, >= {config.min_inside_fraction:.0%} inside)",
+           "timing": timing, "n_rendered": n_views}
+    dtypes = {"split": np.uint8, "view_index": np.int32, "voxel_size": np.float64}
+    for k, v in rows.items():
+        if v:
+            out[k] = np.asarray(v, dtype=dtypes.get(k))
+    return out
+
+
+def _worker(job):
+    index, spec, config, mesh_split, mesh_seed = job
+    return index, process_mesh(spec, config, mesh_split, mesh_seed)
+
+
+# ----------------------------------------------------------------------------- parts
+def _save_part(parts: Path, index: int, spec: MeshSpec, result: dict) -> None:
+    arrays = {k: v for k, v in result.items() if isinstance(v, np.ndarray)}
+    meta = {"name": spec.name, "status": result["status"], "timing": result["timing"],
+            "n_rendered": result["n_rendered"]}
+    tmp = parts / f".{index:06d}.tmp.npz"
+    with open(tmp, "wb") as fh:
+        np.savez(fh, meta=np.asarray(json.dumps(meta)), **arrays)
+    os.replace(tmp, parts / f"{index:06d}.npz")
+
+
+def _load_part(parts: Path, index: int):
+    p = parts / f"{index:06d}.npz"
+    if not p.exists():
+        return None
+    try:
+        with np.load(p, allow_pickle=False) as z:
+            d = {k: z[k] for k in z.files}
+    except Exception:
+        return None  # a damaged part is simply redone
+    meta = json.loads(str(d.pop("meta")))
+    meta.update(d)
+    return meta
+
+
+def _assemble(out: Path, parts: Path, specs, mesh_splits, config: BuildConfig) -> dict:
+    import h5py
+
+    from ..sensing.camera import Camera
+
+    results = [_load_part(parts, i) for i in range(len(specs))]
+    fields = ("depth", "tactile", "truth", "touch_points", "split", "view_index", "rpy",
+              "object_to_camera", "grid_center", "voxel_size")
+    cols = {k: [] for k in fields}
+    mesh_index = []
+    for i, r in enumerate(results):
+        if "depth" in r:
+            for k in fields:
+                cols[k].append(r[k])
+            mesh_index.append(np.full(len(r["depth"]), i, dtype=np.int32))
+    empty = {"depth": (0, 8000), "tactile": (0, 8000), "truth": (0, 8000),
+             "touch_points": (0, config.touches, 3), "rpy": (0, 3),
+             "object_to_camera": (0, 4, 4), "grid_center": (0, 3)}
+    tmp = out.with_name(f".{out.name}.tmp")
+    with h5py.File(tmp, "w", track_order=True) as f:
+        f.attrs["format_version"] = FORMAT_VERSION
+        f.attrs["config"] = config.to_json()
+        f.attrs["camera"] = json.dumps({**Camera().to_dict(), "K": Camera().intrinsics.tolist()})
+        f.attrs["package_version"] = __version__
+        g = f.create_group("views")
+        for k in fields:
+            arr = np.concatenate(cols[k]) if cols[k] else np.zeros(empty.get(k, (0,)))
+            if k in ("depth", "tactile", "truth"):
+                arr = arr.astype(np.uint8)
+                g.create_dataset(k, data=arr, chunks=(max(1, min(64, len(arr))), 8000) if len(arr) else None,
+                                 compression="lzf" if len(arr) else None)
+            else:
+                g.create_dataset(k, data=arr)
+        g.create_dataset("mesh_index", data=np.concatenate(mesh_index) if mesh_index
+                         else np.zeros(0, dtype=np.int32))
+        m = f.create_group("meshes")
+        m.create_dataset("name", data=np.array([s.name for s in specs], dtype=object),
+                         dtype=h5py.string_dtype())
+        m.create_dataset("status", data=np.array([r["status"] for r in results], dtype=object),
+                         dtype=h5py.string_dtype())
+        m.create_dataset("split", data=np.asarray(mesh_splits, dtype=np.uint8))
+        m.create_dataset("n_views", data=np.array([len(r.get("depth", ())) for r in results],
+                                                  dtype=np.int32))
+        m.create_dataset("n_rendered", data=np.array([r["n_rendered"] for r in results],
+                                                     dtype=np.int32))
+    os.replace(tmp, out)
+    timing = {s: float(sum(r["timing"][s] for r in results)) for s in STAGES}
+    return {"results": results, "timing": timing}
+
+
+# ----------------------------------------------------------------------------- build
+def build_dataset(specs, out, config: BuildConfig, workers: Optional[int] = None,
+                  progress: Optional[bool] = None, max_meshes: Optional[int] = None) -> dict:
+    """Build a triplet file from a list of :class:`MeshSpec`.
+
+    Parameters
+    ----------
+    specs : list of MeshSpec
+    out : path
+        The HDF5 file to write; ``OUT.parts/`` holds the per-mesh parts while it builds.
+    config : BuildConfig
+    workers : int, optional
+        Worker processes (default: the CPU count); 1 builds in this process.
+    progress : bool, optional
+        Show a progress bar (default: when stderr is a terminal).
+    max_meshes : int, optional
+        Stop after this many meshes have been processed in this call (used to test
+        resuming); the file is then not assembled.
+
+    Returns
+    -------
+    dict
+        ``n_views`` kept, ``n_rendered``, ``skipped`` (name -> reason), ``timing`` (seconds
+        per stage, summed over workers), ``wall_s``, ``complete`` (False if stopped early).
+    """
+    from tqdm import tqdm
+
+    out = Path(out)
+    if out.suffix not in (".h5", ".hdf5"):
+        raise InputError(f"output must be an .h5 file; got {out}")
+    if not specs:
+        raise InputError("no meshes to build from")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    parts = out.with_name(out.name + ".parts")
+    parts.mkdir(exist_ok=True)
+    cfg_path = parts / "config.json"
+    names = [s.name for s in specs]
+    fingerprint = json.dumps({"config": json.loads(config.to_json()), "meshes": names,
+                              "refs": [s.ref for s in specs]}, sort_keys=True)
+    if cfg_path.exists() and cfg_path.read_text() != fingerprint:
+        raise InputError(f"{parts} holds an unfinished build with a different configuration or "
+                         "mesh list; delete that folder or re-run the original command")
+    cfg_path.write_text(fingerprint)
+
+    mesh_splits = assign_mesh_splits(names, config.holdout_meshes, config.seed)
+    seeds = np.random.SeedSequence(config.seed).spawn(len(specs))
+    todo = [i for i in range(len(specs)) if _load_part(parts, i) is None]
+    if max_meshes is not None:
+        todo = todo[:max_meshes]
+    jobs = [(i, specs[i], config, int(mesh_splits[i]), seeds[i]) for i in todo]
+    workers = workers or os.cpu_count() or 1
+    if progress is None:
+        progress = sys.stderr.isatty()
+    t0 = time.perf_counter()
+    bar = tqdm(total=len(specs), initial=len(specs) - len(todo), unit="mesh",
+               disable=not progress, desc="dataset")
+    n_views = 0
+    if workers <= 1 or len(jobs) <= 1:
+        results = map(_worker, jobs)
+        pool = None
+    else:
+        import multiprocessing as mp
+        # fork is fastest on Linux; spawn where fork is unsafe or unavailable.
+        ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
+        pool = ctx.Pool(min(workers, len(jobs)))
+        results = pool.imap_unordered(_worker, jobs)
+    try:
+        for index, result in results:
+            _save_part(parts, index, specs[index], result)
+            n_views += len(result.get("depth", ()))
+            bar.update(1)
+            bar.set_postfix(views=n_views)
+            if not result["status"].startswith("ok"):
+                log.warning("%s %s", specs[index].name, result["status"])
+    finally:
+        bar.close()
+        if pool is not None:
+            pool.terminate()
+            pool.join()
+    remaining = [i for i in range(len(specs)) if _load_part(parts, i) is None]
+    summary = {"wall_s": time.perf_counter() - t0, "complete": not remaining}
+    if remaining:
+        summary.update(n_views=n_views, remaining=len(remaining))
+        return summary
+    assembled = _assemble(out, parts, specs, mesh_splits, config)
+    shutil.rmtree(parts, ignore_errors=True)
+    res = assembled["results"]
+    summary.update(
+        n_views=int(sum(len(r.get("depth", ())) for r in res)),
+        n_rendered=int(sum(r["n_rendered"] for r in res)),
+        skipped={s.name: r["status"] for s, r in zip(specs, res) if r["status"] != "ok"},
+        timing=assembled["timing"])
+    return summary
+
+
+def run_cli(args) -> int:
+    """``visuotactile dataset build``."""
+    specs = mesh_specs(meshes=args.meshes, shapes=args.shapes, procedural=args.procedural,
+                       seed=args.seed)
+    source = (f"meshes:{args.meshes}" if args.meshes else
+              f"shapes:{args.shapes}" if args.shapes is not None else f"procedural:{args.procedural}")
+    if args.views_per_mesh is not None and args.views_per_mesh < 1:
+        raise InputError(f"--views-per-mesh must be at least 1; got {args.views_per_mesh}")
+    if not 0.0 <= args.holdout_views < 1.0:
+        raise InputError(f"--holdout-views must be in [0, 1); got {args.holdout_views}")
+    config = BuildConfig(source=source, views_per_mesh=args.views_per_mesh,
+                         holdout_meshes=args.holdout_meshes, holdout_views=args.holdout_views,
+                         seed=args.seed, noise=args.noise, touches=args.touches)
+    logging.basicConfig(level=logging.WARNING, format="%(message)s")
+    s = build_dataset(specs, args.out, config, workers=args.workers)
+    print(f"wrote {args.out}: {s['n_views']} views of {len(specs) - len(s['skipped'])} meshes "
+          f"({s['n_rendered']} rendered, {len(s['skipped'])} meshes skipped) "
+          f"in {s['wall_s']:.1f} s ({s['n_rendered'] / max(s['wall_s'], 1e-9):.1f} views/s)")
+    for name, reason in s["skipped"].items():
+        print(f"  skipped {name}: {reason}")
+    return 0

@@ -1,0 +1,70 @@
+"""``visuotactile dataset info``: what a triplet file holds."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from .format import SPLITS, SPLIT_CODES, open_dataset, read_config
+
+__all__ = ["dataset_info", "format_info", "run_cli"]
+
+
+def _popcount(packed: np.ndarray) -> np.ndarray:
+    """Occupied voxels per row of packed grids."""
+    return np.unpackbits(packed, axis=1).sum(axis=1)
+
+
+def dataset_info(path) -> dict:
+    """Counts per split, occupancy statistics and the build configuration of a triplet file.
+
+    Returns
+    -------
+    dict
+        ``config``, ``n_views``, ``meshes`` (total, ok, skipped with reasons) and, per split,
+        ``n_views``, ``n_meshes`` and mean/min/max occupied voxels of depth, touch and truth.
+    """
+    with open_dataset(path) as f:
+        config = read_config(f)
+        split = f["views/split"][:]
+        mesh_index = f["views/mesh_index"][:]
+        counts = {k: _popcount(f[f"views/{k}"][:]) for k in ("depth", "tactile", "truth")}
+        status = [s.decode() if isinstance(s, bytes) else s for s in f["meshes/status"][:]]
+        names = [s.decode() if isinstance(s, bytes) else s for s in f["meshes/name"][:]]
+        n_rendered = int(f["meshes/n_rendered"][:].sum())
+    splits = {}
+    for name in SPLITS:
+        rows = split == SPLIT_CODES[name]
+        entry = {"n_views": int(rows.sum()), "n_meshes": int(len(np.unique(mesh_index[rows])))}
+        for k, c in counts.items():
+            c = c[rows]
+            entry[f"{k}_voxels"] = ({"mean": float(c.mean()), "min": int(c.min()),
+                                     "max": int(c.max())} if len(c) else None)
+        splits[name] = entry
+    skipped = {n: s for n, s in zip(names, status) if s != "ok"}
+    return {"path": str(path), "config": config, "n_views": int(len(split)),
+            "n_rendered": n_rendered,
+            "meshes": {"total": len(names), "ok": len(names) - len(skipped), "skipped": skipped},
+            "splits": splits}
+
+
+def format_info(info: dict) -> str:
+    """A human-readable summary of :func:`dataset_info`."""
+    lines = [f"{info['path']}: {info['n_views']} views kept of {info['n_rendered']} rendered, "
+             f"{info['meshes']['ok']} of {info['meshes']['total']} meshes used"]
+    lines.append(f"{'split':<14}{'views':>8}{'meshes':>8}{'depth vox':>11}{'touch vox':>11}"
+                 f"{'truth vox':>11}")
+    for name, e in info["splits"].items():
+        def mean(k):
+            return f"{e[k]['mean']:.0f}" if e[k] else "-"
+        lines.append(f"{name:<14}{e['n_views']:>8}{e['n_meshes']:>8}{mean('depth_voxels'):>11}"
+                     f"{mean('tactile_voxels'):>11}{mean('truth_voxels'):>11}")
+    for n, s in info["meshes"]["skipped"].items():
+        lines.append(f"skipped {n}: {s}")
+    lines.append("config: " + json.dumps(info["config"], sort_keys=True))
+    return "\n".join(lines)
+
+
+def run_cli(args) -> int:
+    print(format_info(dataset_info(args.file)))
+    return 0

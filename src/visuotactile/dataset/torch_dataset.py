@@ -1,0 +1,122 @@
+"""A torch ``Dataset`` over a triplet file.
+
+The packed grids of the chosen split are read into memory once (24 kB a view), and each
+item is unpacked on the fly.  With ``touch_augment`` every access draws a fresh set of
+Algorithm 1 touches from the ground truth, so a network sees new contacts each epoch
+instead of memorising the ones stored in the file.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+from ..grid import unpack
+from ..sensing.touch import algorithm1_indices
+from .format import open_dataset, read_config, split_rows
+
+__all__ = ["TripletDataset", "INPUT_MODES", "CHANNEL_MODES", "make_input"]
+
+INPUT_MODES = ("depth", "tactile", "depth+tactile")
+CHANNEL_MODES = ("merged", "separate")
+
+
+def make_input(depth, tactile, input_mode: str = "depth+tactile", channels: str = "merged"):
+    """The network input of one view.
+
+    Parameters
+    ----------
+    depth, tactile : (40, 40, 40) bool
+        Depth and touch occupancy on the view's grid.
+    input_mode : {"depth", "tactile", "depth+tactile"}
+        Which senses the network gets.
+    channels : {"merged", "separate"}
+        ``"merged"``: one channel, the union of the used grids (the paper's shared
+        occupancy map); ``"separate"``: two channels, depth then touch, the unused one zero.
+
+    Returns
+    -------
+    (C, 40, 40, 40) float32
+    """
+    if input_mode not in INPUT_MODES:
+        raise InputError(f"input mode must be one of {', '.join(INPUT_MODES)}; got {input_mode!r}")
+    if channels not in CHANNEL_MODES:
+        raise InputError(f"channels must be 'merged' or 'separate'; got {channels!r}")
+    d = np.asarray(depth, dtype=bool) if "depth" in input_mode else np.zeros_like(depth, dtype=bool)
+    t = (np.asarray(tactile, dtype=bool) if "tactile" in input_mode
+         else np.zeros_like(tactile, dtype=bool))
+    if channels == "merged":
+        return (d | t)[None].astype(np.float32)
+    return np.stack([d, t]).astype(np.float32)
+
+
+class TripletDataset:
+    """(input, target) pairs of one split of a triplet file.
+
+    Parameters
+    ----------
+    path : str or Path
+    split : {"train", "holdout_view", "holdout_mesh"}
+    inputs : {"depth", "tactile", "depth+tactile"}
+    channels : {"merged", "separate"}
+    touch_augment : bool
+        Draw fresh touches (Algorithm 1 with the file's touch count) at every access instead
+        of using the stored ones.
+    seed : int
+        Seed of the touch augmentation; item ``i`` at its ``k``-th access draws from
+        ``(seed, i, k)``, so runs are reproducible.
+
+    Notes
+    -----
+    Items are ``(x, y)``: ``x`` float32 ``[C, 40, 40, 40]`` and ``y`` float32 ``[40, 40, 40]``,
+    as torch tensors.  ``len`` is the number of views in the split (possibly 0).
+    """
+
+    def __init__(self, path, split: str = "train", inputs: str = "depth+tactile",
+                 channels: str = "merged", touch_augment: bool = False, seed: int = 0):
+        if inputs not in INPUT_MODES:
+            raise InputError(f"inputs must be one of {', '.join(INPUT_MODES)}; got {inputs!r}")
+        if channels not in CHANNEL_MODES:
+            raise InputError(f"channels must be 'merged' or 'separate'; got {channels!r}")
+        with open_dataset(path) as f:
+            rows = split_rows(f, split)
+            self.config = read_config(f)
+            # h5py fancy indexing needs increasing indices; rows are sorted already.
+            self._depth = f["views/depth"][rows] if len(rows) else np.zeros((0, 8000), np.uint8)
+            self._tactile = f["views/tactile"][rows] if len(rows) else np.zeros((0, 8000), np.uint8)
+            self._truth = f["views/truth"][rows] if len(rows) else np.zeros((0, 8000), np.uint8)
+            self.mesh_index = f["views/mesh_index"][rows]
+        self.rows = rows
+        self.split, self.inputs, self.channels = split, inputs, channels
+        self.touch_augment, self.seed = touch_augment, seed
+        self.n_touches = int(self.config.get("touches", 40))
+        self._access = np.zeros(len(rows), dtype=np.int64)
+
+    @property
+    def in_channels(self) -> int:
+        return 1 if self.channels == "merged" else 2
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def grids(self, i: int):
+        """Unpacked (depth, tactile, truth) of item i, with augmentation applied to touch."""
+        depth, truth = unpack(self._depth[i]), unpack(self._truth[i])
+        if self.touch_augment and "tactile" in self.inputs:
+            rng = np.random.default_rng([self.seed, int(i), int(self._access[i])])
+            self._access[i] += 1
+            idx = algorithm1_indices(truth, n=self.n_touches, seed=rng)
+            tactile = np.zeros_like(truth)
+            tactile[idx[:, 0], idx[:, 1], idx[:, 2]] = True
+        else:
+            tactile = unpack(self._tactile[i])
+        return depth, tactile, truth
+
+    def __getitem__(self, i):
+        import torch
+
+        if not -len(self) <= i < len(self):
+            raise IndexError(f"item {i} out of range for a split of {len(self)} views")
+        i = int(i) % len(self)
+        depth, tactile, truth = self.grids(i)
+        x = make_input(depth, tactile, self.inputs, self.channels)
+        return torch.from_numpy(x), torch.from_numpy(truth.astype(np.float32))

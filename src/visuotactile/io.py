@@ -1,0 +1,353 @@
+"""Point clouds and meshes in and out.
+
+Point clouds are plain ``(N, 3)`` float64 arrays of x, y, z in metres; meshes are
+:class:`trimesh.Trimesh`.  The formats are the ones a robotics pipeline produces:
+
+============  =====================================================================
+extension     format
+============  =====================================================================
+``.ply``      PLY, read and written by trimesh (vertices of a mesh PLY are read too)
+``.pcd``      PCL's PCD, read and written by pypcd4 (ascii, binary, binary_compressed)
+``.xyz``      text, one point per line, whitespace or comma separated, extra
+``.txt``      columns ignored, ``#`` comments and a one-line header allowed
+``.csv``
+``.npy``      NumPy array of shape (N, 3), (N, >3) (first three columns) or a
+              structured array with fields x, y, z
+============  =====================================================================
+
+Meshes are read and written as ``.ply``, ``.obj``, ``.stl`` and ``.off`` by trimesh.
+
+Precision: ``.npy`` and the text formats keep float64 exactly; PLY and PCD files store
+4-byte floats (trimesh's PLY writer always does, and PCL expects ``FLOAT 4`` for x, y, z),
+which is about 0.1 micrometre at 1 m.
+
+Non-finite points are kept: :func:`read_cloud` returns every row of the file, NaN rows
+(e.g. the invalid pixels of an organised PCD) included, and leaves it to the caller to
+drop them (``points[np.isfinite(points).all(axis=1)]``), because whether NaN means "no
+return" or "corrupt" depends on the caller.
+
+Every write is atomic (see :func:`atomic_write`): a failure or an interrupt never leaves
+a partial file under the requested name.
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from pathlib import Path
+from typing import IO, Iterator
+
+import numpy as np
+import trimesh
+
+from .errors import InputError
+
+__all__ = [
+    "CLOUD_FORMATS",
+    "MESH_FORMATS",
+    "read_cloud",
+    "write_cloud",
+    "read_mesh",
+    "write_mesh",
+    "atomic_write",
+]
+
+#: file extensions :func:`read_cloud` and :func:`write_cloud` understand
+CLOUD_FORMATS = (".ply", ".pcd", ".xyz", ".txt", ".csv", ".npy")
+#: file extensions :func:`read_mesh` and :func:`write_mesh` understand
+MESH_FORMATS = (".ply", ".obj", ".stl", ".off")
+
+_TEXT_FORMATS = (".xyz", ".txt", ".csv")
+
+
+def _extension(path: Path, formats, what: str) -> str:
+    ext = path.suffix.lower()
+    if ext not in formats:
+        raise InputError(f"{path}: unknown {what} file extension {path.suffix!r}; "
+                         f"expected one of {', '.join(formats)}")
+    return ext
+
+
+def _existing_file(path) -> Path:
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such file")
+    return path
+
+
+@contextlib.contextmanager
+def atomic_write(path, mode: str = "wb") -> Iterator[IO]:
+    """Open a file for writing that appears under ``path`` only once it is complete.
+
+    The data goes to a temporary file in the same folder (so the final rename stays on
+    one file system), which is then renamed over ``path`` with :func:`os.replace`; if the
+    block raises, the temporary file is removed and ``path`` is left as it was.  Missing
+    parent folders are created.
+
+    Parameters
+    ----------
+    path : str or Path
+        Final file name.
+    mode : str
+        ``"wb"`` (default) or ``"w"``.
+
+    Yields
+    ------
+    file
+        The open temporary file.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
+    try:
+        with os.fdopen(fd, mode) as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        # mkstemp creates the file private (0600); give it the permissions a plain
+        # open() would have given it
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+# ---------------------------------------------------------------------------- clouds
+
+def read_cloud(path) -> np.ndarray:
+    """Read a point cloud.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.ply``, ``.pcd``, ``.xyz``, ``.txt``, ``.csv`` or ``.npy`` file (see the module
+        docstring for what each may hold).
+
+    Returns
+    -------
+    points : (N, 3) float64
+        Every point of the file, in file order; non-finite rows are kept.
+
+    Raises
+    ------
+    InputError
+        If the file is missing, has an unknown extension, cannot be parsed, or does not
+        hold three coordinates per point.
+    """
+    path = _existing_file(path)
+    ext = _extension(path, CLOUD_FORMATS, "point cloud")
+    if ext in _TEXT_FORMATS:
+        points = _read_text(path)
+    elif ext == ".npy":
+        points = _read_npy(path)
+    else:
+        try:
+            points = _read_pcd(path) if ext == ".pcd" else _read_ply(path)
+        except InputError:
+            raise
+        # the parsers raise whatever their internals hit on a corrupt file (KeyError,
+        # struct.error, UnicodeDecodeError, ...); all of them mean "not a readable cloud"
+        except Exception as exc:
+            raise InputError(f"{path}: cannot read as a {ext[1:].upper()} point cloud "
+                             f"({type(exc).__name__}: {exc})") from exc
+    return np.ascontiguousarray(points, dtype=np.float64)
+
+
+def _read_ply(path: Path) -> np.ndarray:
+    geometry = trimesh.load(path, file_type="ply", process=False)
+    vertices = getattr(geometry, "vertices", None)
+    if vertices is None:
+        raise InputError(f"{path}: PLY file holds no vertex element")
+    return np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+
+
+def _read_pcd(path: Path) -> np.ndarray:
+    from pypcd4 import PointCloud  # imported here: only PCD users pay for it
+
+    cloud = PointCloud.from_path(path)
+    missing = [f for f in ("x", "y", "z") if f not in cloud.fields]
+    if missing:
+        raise InputError(f"{path}: PCD file has fields {list(cloud.fields)}; "
+                         f"expected x, y and z (missing {', '.join(missing)})")
+    return cloud.numpy(("x", "y", "z"))
+
+
+def _is_number_row(tokens) -> bool:
+    try:
+        [float(t) for t in tokens]
+    except ValueError:
+        return False
+    return True
+
+
+def _read_text(path: Path) -> np.ndarray:
+    try:
+        text = path.read_text()
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not a text point cloud ({exc})") from exc
+    rows = []
+    for line in text.splitlines():
+        line = line.split("#", 1)[0].replace(",", " ").replace(";", " ").strip()
+        if line:
+            rows.append(line)
+    # tolerate one header line ("x y z", "X,Y,Z,intensity") as spreadsheet exports have
+    if rows and not _is_number_row(rows[0].split()):
+        rows = rows[1:]
+    if not rows:
+        return np.empty((0, 3))
+    try:
+        data = np.loadtxt(rows, ndmin=2, dtype=np.float64)
+    except ValueError as exc:
+        raise InputError(f"{path}: expected rows of at least 3 numbers (x y z ...) with the "
+                         f"same number of columns; {exc}") from exc
+    if data.shape[1] < 3:
+        raise InputError(f"{path}: expected at least 3 columns (x y z); "
+                         f"found {data.shape[1]}")
+    return data[:, :3]
+
+
+def _read_npy(path: Path) -> np.ndarray:
+    try:
+        array = np.load(path, allow_pickle=False)
+    except (ValueError, OSError, EOFError) as exc:
+        raise InputError(f"{path}: cannot read as a .npy array ({exc})") from exc
+    if array.dtype.names is not None:
+        if not {"x", "y", "z"} <= set(array.dtype.names):
+            raise InputError(f"{path}: structured array has fields {array.dtype.names}; "
+                             "expected x, y and z")
+        return np.stack([array[f].ravel() for f in ("x", "y", "z")], axis=1)
+    if not (np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.integer)):
+        raise InputError(f"{path}: array has dtype {array.dtype}; expected real numbers")
+    if array.ndim != 2 or array.shape[1] < 3:
+        raise InputError(f"{path}: array has shape {array.shape}; expected (N, 3) "
+                         "or (N, >3) with x, y, z in the first three columns")
+    return array[:, :3]
+
+
+def _as_cloud(points) -> np.ndarray:
+    try:
+        pts = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"points must be an (N, 3) array of numbers; {exc}") from exc
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise InputError(f"points must be an (N, 3) array of x, y, z; got shape {pts.shape}")
+    return pts
+
+
+def write_cloud(path, points) -> Path:
+    """Write a point cloud, atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file; its extension picks the format (``.ply`` binary, ``.pcd`` binary,
+        ``.xyz``/``.txt`` space separated, ``.csv`` comma separated, ``.npy``).
+    points : (N, 3) array_like
+        x, y, z in metres.  Non-finite values are written as they are.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
+    path = Path(path)
+    ext = _extension(path, CLOUD_FORMATS, "point cloud")
+    pts = _as_cloud(points)
+    with atomic_write(path) as f:
+        if ext == ".ply":
+            if len(pts) == 0:
+                # trimesh cannot export an empty cloud; an empty PLY is still valid
+                f.write(b"ply\nformat binary_little_endian 1.0\nelement vertex 0\n"
+                        b"property float x\nproperty float y\nproperty float z\nend_header\n")
+            else:
+                trimesh.PointCloud(pts).export(file_obj=f, file_type="ply")
+        elif ext == ".pcd":
+            from pypcd4 import PointCloud
+
+            PointCloud.from_points(pts.astype(np.float32), ("x", "y", "z"),
+                                   (np.float32,) * 3).save(f)
+        elif ext == ".npy":
+            np.save(f, pts)
+        else:
+            # %.17g round-trips every float64 exactly
+            np.savetxt(f, pts, fmt="%.17g", delimiter="," if ext == ".csv" else " ")
+    return path
+
+
+# ---------------------------------------------------------------------------- meshes
+
+def read_mesh(path) -> trimesh.Trimesh:
+    """Read a triangle mesh, as it is in the file (no centring or scaling).
+
+    Multi-part files (OBJ groups, scenes) are concatenated into one mesh in the file's
+    frame; duplicate vertices are merged; textures and materials are dropped, since only
+    the geometry is used.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.ply``, ``.obj``, ``.stl`` or ``.off`` file.
+
+    Returns
+    -------
+    trimesh.Trimesh
+
+    Raises
+    ------
+    InputError
+        If the file is missing, has an unknown extension, cannot be parsed, has no
+        triangles, or has non-finite vertex coordinates.
+    """
+    path = _existing_file(path)
+    ext = _extension(path, MESH_FORMATS, "mesh")
+    try:
+        # process=False keeps non-finite vertices so that they can be reported below
+        # instead of being dropped silently by trimesh's processing
+        loaded = trimesh.load_mesh(path, file_type=ext[1:], process=False)
+    except Exception as exc:  # parsers raise assorted errors on corrupt input
+        raise InputError(f"{path}: cannot read as a {ext[1:].upper()} mesh "
+                         f"({type(exc).__name__}: {exc})") from exc
+    if isinstance(loaded, trimesh.Scene):
+        loaded = loaded.to_geometry()
+    faces = np.asarray(getattr(loaded, "faces", np.empty((0, 3))))
+    vertices = np.asarray(getattr(loaded, "vertices", np.empty((0, 3))), dtype=np.float64)
+    if len(faces) == 0:
+        raise InputError(f"{path}: file holds no triangles (empty, corrupt, or a point "
+                         "cloud); expected a triangle mesh")
+    if not np.isfinite(vertices).all():
+        bad = int((~np.isfinite(vertices).all(axis=1)).sum())
+        raise InputError(f"{path}: {bad} of {len(vertices)} vertices have non-finite "
+                         "coordinates; expected finite x, y, z")
+    return trimesh.Trimesh(vertices=vertices, faces=faces, process=True)
+
+
+def write_mesh(path, mesh: trimesh.Trimesh) -> Path:
+    """Write a triangle mesh, atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file; its extension picks the format (``.ply`` and ``.stl`` binary,
+        ``.obj`` and ``.off`` text).
+    mesh : trimesh.Trimesh
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
+    path = Path(path)
+    ext = _extension(path, MESH_FORMATS, "mesh")
+    if not isinstance(mesh, trimesh.Trimesh):
+        raise InputError(f"{path}: expected a trimesh.Trimesh to write; got "
+                         f"{type(mesh).__name__}")
+    if len(mesh.faces) == 0:
+        raise InputError(f"{path}: refusing to write a mesh with no triangles")
+    data = mesh.export(file_type=ext[1:])
+    with atomic_write(path) as f:
+        f.write(data.encode() if isinstance(data, str) else data)
+    return path

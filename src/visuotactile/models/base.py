@@ -1,0 +1,99 @@
+"""What every completion network shares: the 40^3 logits contract and ``predict_proba``.
+
+A completion network maps an input of shape ``[B, C, 40, 40, 40]`` (built by
+:func:`visuotactile.models.inputs.make_input`) to voxel-wise occupancy *logits* of shape
+``[B, 40, 40, 40]`` indexed ``[x, y, z]``. The sigmoid is left to the loss
+(``BCEWithLogitsLoss``, numerically safer than a sigmoid followed by a log) and to
+:meth:`CompletionNet.predict_proba`, the one call the completion pipeline makes.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+from ..errors import InputError
+from ..grid import GRID_DIM
+from .inputs import check_input_spec
+
+__all__ = ["CompletionNet"]
+
+
+class CompletionNet(nn.Module):
+    """Base class of the architectures in :data:`visuotactile.models.ARCHITECTURES`.
+
+    Subclasses set ``arch`` (their registry name), fill ``self.hparams`` with the keyword
+    arguments that rebuild them, and implement ``forward(x) -> logits``.
+
+    Attributes
+    ----------
+    in_channels : int
+        Input channels (1 merged, 2 separate).
+    input_mode : str
+        The sensors the network was trained on (``"depth"``, ``"tactile"``,
+        ``"depth+tactile"``); set by the trainer and by
+        :func:`visuotactile.models.checkpoint.load_model`.
+    channels : str
+        ``"merged"`` or ``"separate"``; likewise.
+    hparams : dict
+        Keyword arguments (besides ``in_channels``) that rebuild the architecture.
+    """
+
+    arch: str = ""
+    #: training steps the trainer runs when none are asked for
+    default_steps: int = 10_000
+
+    def __init__(self, in_channels: int = 1):
+        super().__init__()
+        if in_channels not in (1, 2):
+            raise InputError(f"in_channels must be 1 (merged) or 2 (depth, tactile); got {in_channels}")
+        self.in_channels = int(in_channels)
+        self.hparams: dict = {}
+        self.input_mode = "depth+tactile"
+        self.channels = "merged" if in_channels == 1 else "separate"
+
+    def set_input_spec(self, input_mode: str, channels: str) -> None:
+        """Record which sensors and channel layout the network reads."""
+        check_input_spec(input_mode, channels)
+        want = 1 if channels == "merged" else 2
+        if want != self.in_channels:
+            raise InputError(f"channel layout {channels!r} needs {want} input channel(s); "
+                             f"this {self.arch} network has {self.in_channels}")
+        self.input_mode, self.channels = input_mode, channels
+
+    def num_parameters(self) -> int:
+        """Number of trainable parameters."""
+        return sum(p.numel() for p in self.parameters() if p.requires_grad)
+
+    @torch.no_grad()
+    def predict_proba(self, x: np.ndarray, batch_size: int = 32) -> np.ndarray:
+        """Occupancy probabilities of a batch of inputs.
+
+        Parameters
+        ----------
+        x : (B, C, 40, 40, 40) float32
+            Inputs made by :func:`~visuotactile.models.inputs.make_input` (stacked).
+        batch_size : int
+            Grids per forward pass, to bound memory.
+
+        Returns
+        -------
+        (B, 40, 40, 40) float32
+            Per-voxel probability of being occupied, indexed ``[x, y, z]``.
+        """
+        arr = np.asarray(x, dtype=np.float32)
+        want = (self.in_channels,) + (GRID_DIM,) * 3
+        if arr.ndim != 5 or arr.shape[1:] != want:
+            raise InputError(f"network input must have shape (B, {', '.join(map(str, want))}); "
+                             f"got {arr.shape}")
+        was_training = self.training
+        self.eval()
+        device = next(self.parameters()).device
+        try:
+            out = [torch.sigmoid(self(torch.from_numpy(arr[i:i + batch_size]).to(device))).cpu()
+                   for i in range(0, len(arr), batch_size)]
+        finally:
+            self.train(was_training)
+        if not out:
+            return np.zeros((0,) + (GRID_DIM,) * 3, dtype=np.float32)
+        return torch.cat(out).numpy().astype(np.float32, copy=False)

@@ -1,0 +1,128 @@
+"""VTNet: the project's own completion network, a 3D U-Net with a transformer bottleneck.
+
+Designed to beat Varley et al. 2017's conv3_dense2 (:mod:`.varley2017`) where this project
+runs: two CPU cores. That network spends 23 GFLOP and 430 M parameters per grid, nearly all in
+one dense layer that maps a 5000-unit code to 64,000 voxels, and needs weeks of CPU time to
+train. VTNet keeps what makes it work, a *global* view of the scene (a touch on the back of
+an object must be able to change the whole completion: Watkins-Valls et al. 2019, Sec. I), and
+replaces the rest:
+
+- it downsamples at once (a strided 4^3 convolution takes 40^3 to 20^3), so no wide feature
+  map ever lives at full resolution, where 3D convolutions are costliest;
+- two more strided convolutions reach 5^3; there, a small transformer encoder lets each of
+  the 125 cells attend to all others (Vaswani et al. 2017), the global context that the dense
+  layers gave the original at a fraction of the cost;
+- transposed convolutions climb back to 40^3 with additive skip connections from the encoder
+  (Ronneberger et al. 2015, "U-Net"; Cicek et al. 2016, "3D U-Net"), so the observed
+  surface, which the truth always contains, is passed through rather than re-learned, and a
+  full-resolution path from the input keeps single-voxel touches and edges sharp.
+
+Batch normalisation (Ioffe and Szegedy 2015) lets it train fast with Adam at the paper's
+learning rate. Channel counts are multiples of 16 at ``width=1``: oneDNN's blocked 3D
+convolution kernels, which PyTorch uses on CPU, fall back to a path several times slower for
+8 channels.
+"""
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+from ..errors import InputError
+from ..grid import GRID_DIM
+from .base import CompletionNet
+
+__all__ = ["VTNet"]
+
+#: channels at 40^3 (head), 20^3, 10^3 and 5^3 for width 1
+BASE_CHANNELS = (16, 32, 64, 128)
+#: a prior occupancy fraction for the output bias; grids are mostly empty, and starting the
+#: logits near the data's mean (rather than at p = 0.5) spares the first steps from
+#: unlearning a wrong prior (Lin et al. 2017, "Focal loss", Sec. 4.1)
+PRIOR_OCCUPANCY = 0.1
+
+
+def _conv(cin: int, cout: int, kernel: int = 3, stride: int = 1) -> nn.Sequential:
+    # padding 1 keeps a 3^3 convolution's size, and halves it exactly at stride 2 for 3^3 and
+    # 4^3 kernels on even sides (40 -> 20 -> 10 -> 5)
+    return nn.Sequential(nn.Conv3d(cin, cout, kernel, stride=stride, padding=1, bias=False),
+                         nn.BatchNorm3d(cout), nn.ReLU(inplace=True))
+
+
+def _up(cin: int, cout: int) -> nn.Sequential:
+    return nn.Sequential(nn.ConvTranspose3d(cin, cout, 2, stride=2, bias=False),
+                         nn.BatchNorm3d(cout), nn.ReLU(inplace=True))
+
+
+class VTNet(CompletionNet):
+    """3D encoder-decoder with a transformer over the 5^3 bottleneck (module docstring).
+
+    Parameters
+    ----------
+    in_channels : int
+        1 (merged occupancy) or 2 (depth and touch channels).
+    width : float
+        Scales every channel count (default 1.0: about 1 M parameters).
+    layers : int
+        Transformer encoder layers at the bottleneck (0 disables global attention, for
+        ablations).
+    heads : int
+        Attention heads; must divide the bottleneck channels.
+    """
+
+    arch = "vtnet"
+    default_steps = 6_000
+
+    def __init__(self, in_channels: int = 1, width: float = 1.0, layers: int = 2, heads: int = 4):
+        super().__init__(in_channels)
+        if not width > 0:
+            raise InputError(f"width factor must be positive; got {width}")
+        c0, c1, c2, c3 = (max(heads, int(round(c * width))) for c in BASE_CHANNELS)
+        c3 = int(math.ceil(c3 / heads) * heads)  # attention needs heads | channels
+        if layers < 0 or heads < 1:
+            raise InputError(f"need layers >= 0 and heads >= 1; got layers={layers}, heads={heads}")
+        self.hparams = {"width": float(width), "layers": int(layers), "heads": int(heads)}
+        cells = (GRID_DIM // 8) ** 3
+
+        self.stem = _conv(in_channels, c1, kernel=4, stride=2)       # 40 -> 20
+        self.enc1 = _conv(c1, c1)
+        self.down2 = _conv(c1, c2, stride=2)                         # 20 -> 10
+        self.enc2 = _conv(c2, c2)
+        self.down3 = _conv(c2, c3, stride=2)                         # 10 -> 5
+        self.position = nn.Parameter(torch.zeros(1, cells, c3))
+        layer = nn.TransformerEncoderLayer(c3, heads, dim_feedforward=2 * c3, dropout=0.0,
+                                           batch_first=True, norm_first=True)
+        self.context = (nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
+                        if layers else nn.Identity())
+        self.up2 = _up(c3, c2)                                        # 5 -> 10
+        self.dec2 = _conv(c2, c2)
+        self.up1 = _up(c2, c1)                                        # 10 -> 20
+        self.dec1 = _conv(c1, c1)
+        self.up0 = nn.ConvTranspose3d(c1, c0, 2, stride=2)            # 20 -> 40
+        self.full = nn.Conv3d(in_channels, c0, 3, padding=1)          # full-resolution path
+        self.head = nn.Conv3d(c0, 1, 1)
+        self.reset_parameters()
+
+    def reset_parameters(self) -> None:
+        """He-normal convolutions, small position embeddings, output bias at the prior."""
+        for m in self.modules():
+            if isinstance(m, (nn.Conv3d, nn.ConvTranspose3d)):
+                nn.init.kaiming_normal_(m.weight, mode="fan_in", nonlinearity="relu")
+                if m.bias is not None:
+                    nn.init.zeros_(m.bias)
+        nn.init.normal_(self.position, std=0.02)
+        nn.init.xavier_normal_(self.head.weight)
+        nn.init.constant_(self.head.bias, math.log(PRIOR_OCCUPANCY / (1 - PRIOR_OCCUPANCY)))
+
+    def forward(self, x):
+        s1 = self.enc1(self.stem(x))
+        s2 = self.enc2(self.down2(s1))
+        h = self.down3(s2)
+        b, c, *cells = h.shape
+        tokens = h.flatten(2).transpose(1, 2) + self.position
+        h = self.context(tokens).transpose(1, 2).reshape(b, c, *cells)
+        h = self.dec2(self.up2(h) + s2)
+        h = self.dec1(self.up1(h) + s1)
+        h = torch.relu(self.up0(h) + self.full(x))
+        return self.head(h)[:, 0]
