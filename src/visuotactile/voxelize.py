@@ -104,7 +104,7 @@ def surface_points(triangles: np.ndarray, spacing: float) -> np.ndarray:
 def surface_voxels(mesh: trimesh.Trimesh, grid: VoxelGrid) -> np.ndarray:
     """Voxels the surface passes through.
 
-    The surface is covered by lattice points at most a third of a voxel apart
+    The surface is covered by lattice points at most half a voxel apart
     (:func:`surface_points`), so every voxel a triangle crosses receives a point, up to
     slivers at voxel corners; this is deterministic, unlike random surface sampling.
 
@@ -119,12 +119,13 @@ def surface_voxels(mesh: trimesh.Trimesh, grid: VoxelGrid) -> np.ndarray:
     keep = np.all(tri.max(axis=1) >= lo, axis=1) & np.all(tri.min(axis=1) <= hi, axis=1)
     if not keep.any():
         return occ
-    idx = grid.points_to_indices(surface_points(tri[keep], grid.voxel_size / 3.0))
+    idx = grid.points_to_indices(surface_points(tri[keep], grid.voxel_size / 2.0))
     occ[idx[:, 0], idx[:, 1], idx[:, 2]] = True
     return occ
 
 
-def solid_occupancy(mesh: trimesh.Trimesh, grid: VoxelGrid, mode: str = "intersects") -> np.ndarray:
+def solid_occupancy(mesh: trimesh.Trimesh, grid: VoxelGrid, mode: str = "intersects",
+                    samples_per_region: int = 24, seed: int = 0) -> np.ndarray:
     """Solid occupancy of a mesh on a grid, robust to open meshes.
 
     Parameters
@@ -136,26 +137,72 @@ def solid_occupancy(mesh: trimesh.Trimesh, grid: VoxelGrid, mode: str = "interse
         ``"intersects"`` (the paper's ground truth): a voxel is occupied if the solid
         object intersects it, i.e. its centre is inside or the surface crosses it.
         ``"centers"``: only voxels whose centre is inside.
+    samples_per_region : int
+        See Notes.
+    seed : int
+        Seed of the sampling in Notes (the result does not depend on it unless a region is
+        both inside and outside, where every voxel is tested anyway).
 
     Returns
     -------
     (dim, dim, dim) bool, indexed ``[x, y, z]``
+
+    Notes
+    -----
+    Testing all 64,000 voxel centres costs about 0.1 s per view on a 16k-face mesh, which
+    would dominate a dataset build.  Instead the voxels the surface crosses are found first;
+    the remaining voxels fall into connected regions that the surface separates, and a region
+    is inside or outside as a whole.  So the winding number is evaluated at
+    ``samples_per_region`` voxels of each region and, if they agree, the answer is spread over
+    the region; where they disagree (a region leaking through a hole larger than a voxel)
+    every voxel of that region is tested.  Voxels crossed by the surface are always tested.
     """
+    from scipy import ndimage
+
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise InputError("solid_occupancy needs a non-empty trimesh.Trimesh")
     if mode not in ("intersects", "centers"):
         raise InputError(f"mode must be 'intersects' or 'centers'; got {mode!r}")
+    surface = surface_voxels(mesh, grid)
     occ = np.zeros(grid.shape, dtype=bool)
-    # Query only the voxel centres inside the mesh's bounding box.
-    lo = np.floor((mesh.bounds[0] - grid.origin) / grid.voxel_size).astype(int)
-    hi = np.ceil((mesh.bounds[1] - grid.origin) / grid.voxel_size).astype(int)
-    lo, hi = np.clip(lo, 0, grid.dim), np.clip(hi, 0, grid.dim)
-    if np.all(hi > lo):
-        ax = [np.arange(a, b) for a, b in zip(lo, hi)]
-        I, J, K = np.meshgrid(*ax, indexing="ij")
-        idx = np.stack([I.ravel(), J.ravel(), K.ravel()], axis=1)
-        ins = inside(mesh, grid.indices_to_points(idx))
-        occ[idx[ins, 0], idx[ins, 1], idx[ins, 2]] = True
+    if not surface.any() and not _box_overlaps_grid(mesh, grid):
+        return occ
+    labels, n = ndimage.label(~surface)
+    rng = np.random.default_rng(seed)
+    flat = labels.ravel()
+    order = np.argsort(flat, kind="stable")
+    starts = np.searchsorted(flat[order], np.arange(n + 2))
+    # Voxels the surface crosses are occupied in "intersects" mode whatever their centre
+    # does, so only "centers" mode needs them tested.
+    surf_idx = np.flatnonzero(surface.ravel()) if mode == "centers" else np.zeros(0, dtype=np.int64)
+    members = [order[starts[lab]:starts[lab + 1]] for lab in range(1, n + 1)]
+    picks = [m if len(m) <= samples_per_region else rng.choice(m, samples_per_region, replace=False)
+             for m in members]
+    q = np.concatenate([surf_idx, *picks])
+    ins = inside(mesh, _flat_centres(grid, q))
+    occ_flat = occ.ravel()
+    occ_flat[surf_idx] = ins[:len(surf_idx)]
+    offsets = np.cumsum([len(surf_idx)] + [len(p) for p in picks])
+    mixed = []
+    for k, m in enumerate(members):
+        votes = ins[offsets[k]:offsets[k + 1]]
+        if votes.all():
+            occ_flat[m] = True
+        elif votes.any():
+            mixed.append(m)
+    if mixed:
+        m = np.concatenate(mixed)
+        occ_flat[m] = inside(mesh, _flat_centres(grid, m))
+    occ = occ_flat.reshape(grid.shape)
     if mode == "intersects":
-        occ |= surface_voxels(mesh, grid)
+        occ |= surface
     return occ
+
+
+def _box_overlaps_grid(mesh: trimesh.Trimesh, grid: VoxelGrid) -> bool:
+    lo, hi = grid.bounds
+    return bool(np.all(mesh.bounds[1] >= lo) and np.all(mesh.bounds[0] <= hi))
+
+
+def _flat_centres(grid: VoxelGrid, flat_indices) -> np.ndarray:
+    return grid.indices_to_points(np.stack(np.unravel_index(flat_indices, grid.shape), axis=1))

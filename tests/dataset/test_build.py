@@ -1,0 +1,147 @@
+import hashlib
+
+import h5py
+import numpy as np
+import pytest
+import trimesh
+
+from visuotactile.cli import main
+from visuotactile.dataset.build import BuildConfig, assign_mesh_splits, build_dataset, mesh_specs
+from visuotactile.dataset.format import SPLIT_CODES
+from visuotactile.dataset.info import dataset_info
+from visuotactile.dataset.torch_dataset import TripletDataset
+from visuotactile.grid import VoxelGrid, unpack
+
+
+@pytest.fixture(scope="module")
+def mesh_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("meshes")
+    trimesh.creation.box((0.08, 0.12, 0.05)).export(d / "box.stl")
+    trimesh.creation.cylinder(radius=0.04, height=0.12).export(d / "can.stl")
+    trimesh.creation.icosphere(3, radius=0.05).export(d / "ball.stl")
+    trimesh.creation.capsule(height=0.1, radius=0.02).export(d / "capsule.stl")
+    (d / "corrupt.stl").write_bytes(b"solid nonsense\n this is not an stl\x00\x01")
+    return d
+
+
+def _config(**kw):
+    return BuildConfig(source="test", views_per_mesh=6, holdout_meshes=0.25, seed=3, **kw)
+
+
+def _contents(path):
+    out = {}
+    with h5py.File(path, "r") as f:
+        f.visititems(lambda name, obj: out.__setitem__(name, obj[()]) if isinstance(obj, h5py.Dataset) else None)
+        out["attrs"] = dict(f.attrs)
+    return out
+
+
+def _sha(path):
+    return hashlib.sha1(open(path, "rb").read()).hexdigest()
+
+
+def test_build_contents_filter_and_corrupt_mesh(mesh_dir, tmp_path):
+    specs = mesh_specs(meshes=str(mesh_dir))
+    assert [s.name for s in specs] == sorted(s.name for s in specs) and len(specs) == 5
+    out = tmp_path / "d.h5"
+    s = build_dataset(specs, out, _config(), workers=1)
+    assert s["complete"] and s["n_rendered"] == 4 * 6
+    assert list(s["skipped"]) == ["corrupt"]
+    assert "skipped" in s["skipped"]["corrupt"] or "unreadable" in s["skipped"]["corrupt"]
+    assert not (tmp_path / "d.h5.parts").exists()
+    with h5py.File(out, "r") as f:
+        n = len(f["views/split"])
+        assert n == s["n_views"] > 12
+        for row in range(n):
+            depth, truth = unpack(f["views/depth"][row]), unpack(f["views/truth"][row])
+            # The paper's filter: >= 100 depth voxels, >= 80 % of them inside the truth.
+            assert depth.sum() >= 100 and (depth & truth).sum() >= 0.8 * depth.sum()
+            # The grid is the depth cloud's: its anchor voxel is occupied by truth or near it.
+            g = VoxelGrid(f["views/grid_center"][row], f["views/voxel_size"][row])
+            tact = f["views/touch_points"][row]
+            tact = tact[np.isfinite(tact[:, 0])]
+            idx = g.points_to_indices(tact)
+            assert truth[idx[:, 0], idx[:, 1], idx[:, 2]].all()   # touches lie on the truth
+        # Exactly one of the four good meshes is held out, and its views are all holdout_mesh.
+        mesh_split = f["meshes/split"][:]
+        assert (mesh_split == SPLIT_CODES["holdout_mesh"]).sum() == 1
+        held = np.flatnonzero(mesh_split == SPLIT_CODES["holdout_mesh"])[0]
+        rows = f["views/mesh_index"][:] == held
+        assert np.all(f["views/split"][:][rows] == SPLIT_CODES["holdout_mesh"])
+        assert (f["views/split"][:] == SPLIT_CODES["holdout_view"]).sum() >= 3
+
+
+def test_interrupted_build_resumes_to_the_same_file(mesh_dir, tmp_path):
+    specs = mesh_specs(meshes=str(mesh_dir))
+    whole = tmp_path / "whole.h5"
+    build_dataset(specs, whole, _config(), workers=1)
+    part = tmp_path / "resumed.h5"
+    s = build_dataset(specs, part, _config(), workers=1, max_meshes=2)
+    assert not s["complete"] and not part.exists()     # no half-written file
+    assert len(list((tmp_path / "resumed.h5.parts").glob("*.npz"))) == 2
+    s = build_dataset(specs, part, _config(), workers=2)
+    assert s["complete"]
+    a, b = _contents(whole), _contents(part)
+    assert a.keys() == b.keys()
+    for k in a:
+        if k != "attrs":
+            np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    assert _sha(whole) == _sha(part)
+
+
+def test_changed_config_does_not_mix_with_unfinished_build(mesh_dir, tmp_path):
+    specs = mesh_specs(meshes=str(mesh_dir))
+    out = tmp_path / "x.h5"
+    build_dataset(specs, out, _config(), workers=1, max_meshes=1)
+    with pytest.raises(ValueError, match="different configuration"):
+        build_dataset(specs, out, _config(touches=10), workers=1)
+
+
+def test_mesh_splits_are_seeded_and_sized():
+    names = [f"m{i}" for i in range(64)]
+    a = assign_mesh_splits(names, 0.2, seed=0)
+    assert (a == 2).sum() == 13
+    np.testing.assert_array_equal(a, assign_mesh_splits(list(reversed(names)), 0.2, 0)[::-1])
+    assert not np.array_equal(a, assign_mesh_splits(names, 0.2, seed=1))
+
+
+def test_cli_build_info_and_torch_dataset(mesh_dir, tmp_path, capsys):
+    out = tmp_path / "cli.h5"
+    rc = main(["dataset", "build", "--meshes", str(mesh_dir), "--views-per-mesh", "4",
+               "--holdout-meshes", "0.25", "--out", str(out), "--workers", "1"])
+    assert rc == 0
+    assert "skipped corrupt" in capsys.readouterr().out
+    info = dataset_info(out)
+    assert info["meshes"] == {"total": 5, "ok": 4, "skipped": {"corrupt": info["meshes"]["skipped"]["corrupt"]}}
+    assert sum(e["n_views"] for e in info["splits"].values()) == info["n_views"]
+    assert main(["dataset", "info", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "holdout_mesh" in printed and "truth vox" in printed
+
+    train = TripletDataset(out, "train", inputs="depth+tactile")
+    x, y = train[0]
+    assert tuple(x.shape) == (1, 40, 40, 40) and tuple(y.shape) == (40, 40, 40)
+    d_only = TripletDataset(out, "train", inputs="depth")[0][0]
+    t_only = TripletDataset(out, "train", inputs="tactile")[0][0]
+    np.testing.assert_array_equal(x.numpy() > 0, (d_only.numpy() > 0) | (t_only.numpy() > 0))
+    two = TripletDataset(out, "train", inputs="depth+tactile", channels="separate")[0][0]
+    assert tuple(two.shape) == (2, 40, 40, 40)
+    # Touch augmentation: fresh touches at each access, reproducible by seed, on the truth.
+    aug = TripletDataset(out, "train", inputs="tactile", touch_augment=True, seed=1)
+    first, second = aug[0][0].numpy(), aug[0][0].numpy()
+    assert not np.array_equal(first, second)
+    assert np.all(y.numpy()[first[0] > 0] == 1)
+    again = TripletDataset(out, "train", inputs="tactile", touch_augment=True, seed=1)
+    np.testing.assert_array_equal(again[0][0].numpy(), first)
+
+
+def test_cli_refuses_bad_input(tmp_path, capsys):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["dataset", "build", "--meshes", str(empty), "--out", str(tmp_path / "a.h5")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "error" in err[0]
+    notes = tmp_path / "notes.txt"
+    notes.write_text("hello")
+    assert main(["dataset", "info", str(notes)]) == 2
+    assert "not" in capsys.readouterr().err
