@@ -80,6 +80,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default=None, help="torch device (default: cuda if present)")
     p.add_argument("--threads", type=int, default=None)
+    p.add_argument("--touch-augment", action="store_true",
+                   help="draw fresh Algorithm 1 touches for each training view at every access")
     p.set_defaults(func=_dispatch("train"))
 
     # ---------------------------------------------------------------- complete

@@ -159,10 +159,10 @@ def read_cloud(path) -> np.ndarray:
 
 def _read_ply(path: Path) -> np.ndarray:
     geometry = trimesh.load(path, file_type="ply", process=False)
-    vertices = getattr(geometry, "vertices", None)
-    if vertices is None:
-        raise InputError(f"{path}: PLY file holds no vertex element")
-    return np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    if isinstance(geometry, trimesh.Scene):  # what trimesh makes of a PLY with 0 vertices
+        parts = [g.vertices for g in geometry.geometry.values() if hasattr(g, "vertices")]
+        return np.concatenate(parts) if parts else np.empty((0, 3))
+    return np.asarray(geometry.vertices, dtype=np.float64).reshape(-1, 3)
 
 
 def _read_pcd(path: Path) -> np.ndarray:

@@ -47,8 +47,8 @@ STAGES = ("load", "render", "voxelize", "touch")
 class MeshSpec:
     """Where one mesh comes from, small enough to send to a worker process.
 
-    ``kind`` is ``"file"`` (``ref`` a path), ``"shape"`` or ``"procedural"`` (``ref`` the
-    object's seed in its generator).
+    ``kind`` is ``"file"`` (``ref`` a path), ``"shape"`` or ``"procedural"`` (``ref`` is
+    ``"index:seed"`` of the object in its generator).
     """
 
     name: str
@@ -101,10 +101,8 @@ def mesh_specs(meshes: Optional[str] = None, shapes: Optional[int] = None,
     if n < 1:
         raise InputError(f"number of objects must be at least 1; got {n}")
     kind = "shape" if shapes is not None else "procedural"
-    # Each object's generator seed is derived from (seed, i) so that object i does not
-    # depend on how many objects are asked for.
-    seeds = [int(np.random.SeedSequence([seed, i]).generate_state(1)[0]) for i in range(n)]
-    return [MeshSpec(f"{kind}_{i:05d}", kind, str(s)) for i, s in enumerate(seeds)]
+    # Object i of a generator depends on (i, seed) only, not on how many are asked for.
+    return [MeshSpec(f"{kind}_{i:05d}", kind, f"{i}:{seed}") for i in range(n)]
 
 
 def load_spec(spec: MeshSpec):
@@ -112,14 +110,13 @@ def load_spec(spec: MeshSpec):
     if spec.kind == "file":
         from ..objects.folder import load_mesh
         return load_mesh(spec.ref), None
-    if spec.kind == "shape":
-        from ..objects.shapes import geometric_shape
-        _, mesh = geometric_shape(int(spec.ref))
-        return mesh, "shape"
-    if spec.kind == "procedural":
+    if spec.kind in ("shape", "procedural"):
+        index, seed = (int(x) for x in spec.ref.split(":"))
+        if spec.kind == "shape":
+            from ..objects.shapes import geometric_shape
+            return geometric_shape(index, seed)[1], "shape"
         from ..objects.procedural import procedural_object
-        _, mesh = procedural_object(int(spec.ref))
-        return mesh, None
+        return procedural_object(index, seed)[1], None
     raise InputError(f"unknown mesh source kind {spec.kind!r}")
 
 

@@ -9,45 +9,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError
 from ..grid import unpack
 from ..sensing.touch import algorithm1_indices
+from ..models.inputs import check_input_spec, make_input
 from .format import open_dataset, read_config, split_rows
 
-__all__ = ["TripletDataset", "INPUT_MODES", "CHANNEL_MODES", "make_input"]
-
-INPUT_MODES = ("depth", "tactile", "depth+tactile")
-CHANNEL_MODES = ("merged", "separate")
-
-
-def make_input(depth, tactile, input_mode: str = "depth+tactile", channels: str = "merged"):
-    """The network input of one view.
-
-    Parameters
-    ----------
-    depth, tactile : (40, 40, 40) bool
-        Depth and touch occupancy on the view's grid.
-    input_mode : {"depth", "tactile", "depth+tactile"}
-        Which senses the network gets.
-    channels : {"merged", "separate"}
-        ``"merged"``: one channel, the union of the used grids (the paper's shared
-        occupancy map); ``"separate"``: two channels, depth then touch, the unused one zero.
-
-    Returns
-    -------
-    (C, 40, 40, 40) float32
-    """
-    if input_mode not in INPUT_MODES:
-        raise InputError(f"input mode must be one of {', '.join(INPUT_MODES)}; got {input_mode!r}")
-    if channels not in CHANNEL_MODES:
-        raise InputError(f"channels must be 'merged' or 'separate'; got {channels!r}")
-    d = np.asarray(depth, dtype=bool) if "depth" in input_mode else np.zeros_like(depth, dtype=bool)
-    t = (np.asarray(tactile, dtype=bool) if "tactile" in input_mode
-         else np.zeros_like(tactile, dtype=bool))
-    if channels == "merged":
-        return (d | t)[None].astype(np.float32)
-    return np.stack([d, t]).astype(np.float32)
-
+__all__ = ["TripletDataset"]
 
 class TripletDataset:
     """(input, target) pairs of one split of a triplet file.
@@ -73,10 +40,7 @@ class TripletDataset:
 
     def __init__(self, path, split: str = "train", inputs: str = "depth+tactile",
                  channels: str = "merged", touch_augment: bool = False, seed: int = 0):
-        if inputs not in INPUT_MODES:
-            raise InputError(f"inputs must be one of {', '.join(INPUT_MODES)}; got {inputs!r}")
-        if channels not in CHANNEL_MODES:
-            raise InputError(f"channels must be 'merged' or 'separate'; got {channels!r}")
+        check_input_spec(inputs, channels)
         with open_dataset(path) as f:
             rows = split_rows(f, split)
             self.config = read_config(f)

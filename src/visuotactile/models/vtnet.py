@@ -12,10 +12,15 @@ replaces the rest:
 - two more strided convolutions reach 5^3; there, a small transformer encoder lets each of
   the 125 cells attend to all others (Vaswani et al. 2017), the global context that the dense
   layers gave the original at a fraction of the cost;
-- transposed convolutions climb back to 40^3 with additive skip connections from the encoder
+- transposed convolutions climb back to 20^3 with additive skip connections from the encoder
   (Ronneberger et al. 2015, "U-Net"; Cicek et al. 2016, "3D U-Net"), so the observed
-  surface, which the truth always contains, is passed through rather than re-learned, and a
-  full-resolution path from the input keeps single-voxel touches and edges sharp.
+  surface, which the truth always contains, is passed through rather than re-learned;
+- the last step to 40^3 is a sub-voxel ("pixel shuffle") layer (Shi et al. 2016, "Real-time
+  single image and video super-resolution using an efficient sub-pixel convolutional
+  neural network"): each 20^3 cell predicts the logits of its 2^3 children with a
+  1^3 convolution. The cell's features already see its children through the stride-2 stem,
+  so nothing is lost, and no feature map is ever computed at 40^3: convolutions with one or
+  a few channels at 40^3 were the slowest layers of every variant timed, forward and back.
 
 Batch normalisation (Ioffe and Szegedy 2015) lets it train fast with Adam at the paper's
 learning rate. Channel counts are multiples of 16 at ``width=1``: oneDNN's blocked 3D
@@ -35,8 +40,8 @@ from .base import CompletionNet
 
 __all__ = ["VTNet"]
 
-#: channels at 40^3 (head), 20^3, 10^3 and 5^3 for width 1
-BASE_CHANNELS = (16, 32, 64, 128)
+#: channels at 20^3, 10^3 and 5^3 for width 1
+BASE_CHANNELS = (32, 64, 128)
 #: a prior occupancy fraction for the output bias; grids are mostly empty, and starting the
 #: logits near the data's mean (rather than at p = 0.5) spares the first steps from
 #: unlearning a wrong prior (Lin et al. 2017, "Focal loss", Sec. 4.1)
@@ -53,6 +58,13 @@ def _conv(cin: int, cout: int, kernel: int = 3, stride: int = 1) -> nn.Sequentia
 def _up(cin: int, cout: int) -> nn.Sequential:
     return nn.Sequential(nn.ConvTranspose3d(cin, cout, 2, stride=2, bias=False),
                          nn.BatchNorm3d(cout), nn.ReLU(inplace=True))
+
+
+def _shuffle_up(h: torch.Tensor) -> torch.Tensor:
+    """[B, 8, n, n, n] child logits -> [B, 2n, 2n, 2n]; channel 4i + 2j + k is child (i, j, k)."""
+    b, _, n, _, _ = h.shape
+    h = h.view(b, 2, 2, 2, n, n, n).permute(0, 4, 1, 5, 2, 6, 3)
+    return h.reshape(b, 2 * n, 2 * n, 2 * n)
 
 
 class VTNet(CompletionNet):
@@ -78,7 +90,7 @@ class VTNet(CompletionNet):
         super().__init__(in_channels)
         if not width > 0:
             raise InputError(f"width factor must be positive; got {width}")
-        c0, c1, c2, c3 = (max(heads, int(round(c * width))) for c in BASE_CHANNELS)
+        c1, c2, c3 = (max(heads, int(round(c * width))) for c in BASE_CHANNELS)
         c3 = int(math.ceil(c3 / heads) * heads)  # attention needs heads | channels
         if layers < 0 or heads < 1:
             raise InputError(f"need layers >= 0 and heads >= 1; got layers={layers}, heads={heads}")
@@ -99,9 +111,7 @@ class VTNet(CompletionNet):
         self.dec2 = _conv(c2, c2)
         self.up1 = _up(c2, c1)                                        # 10 -> 20
         self.dec1 = _conv(c1, c1)
-        self.up0 = nn.ConvTranspose3d(c1, c0, 2, stride=2)            # 20 -> 40
-        self.full = nn.Conv3d(in_channels, c0, 3, padding=1)          # full-resolution path
-        self.head = nn.Conv3d(c0, 1, 1)
+        self.head = nn.Conv3d(c1, 8, 1)                               # 20 -> 40, 2^3 children
         self.reset_parameters()
 
     def reset_parameters(self) -> None:
@@ -124,5 +134,4 @@ class VTNet(CompletionNet):
         h = self.context(tokens).transpose(1, 2).reshape(b, c, *cells)
         h = self.dec2(self.up2(h) + s2)
         h = self.dec1(self.up1(h) + s1)
-        h = torch.relu(self.up0(h) + self.full(x))
-        return self.head(h)[:, 0]
+        return _shuffle_up(self.head(h))

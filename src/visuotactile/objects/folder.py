@@ -152,7 +152,7 @@ def load_mesh(source: Union[MeshSource, str, Path], scale: float = 1.0) -> trime
     Parameters
     ----------
     source : MeshSource, str or Path
-        The mesh to load; a bare path is named after its stem.
+        The mesh to load; a bare path is named as :func:`list_meshes` would name it.
     scale : float
         Factor applied to the file's coordinates to get metres (0.001 for files in
         millimetres).
@@ -171,7 +171,8 @@ def load_mesh(source: Union[MeshSource, str, Path], scale: float = 1.0) -> trime
         than :data:`MAX_EXTENT` (likely millimetres).
     """
     if not isinstance(source, MeshSource):
-        source = MeshSource(Path(source).stem, Path(source))
+        path = Path(source)
+        source = MeshSource(_ycb_name(path.resolve()) or path.stem, path)
     if not (np.isfinite(scale) and scale > 0):
         raise InputError(f"scale must be a positive number; got {scale}")
     mesh = read_mesh(source.path)  # raises for unreadable, empty, non-finite

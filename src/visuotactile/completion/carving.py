@@ -1,0 +1,230 @@
+"""What one depth view proves about space: free in front of the surface, and outside the silhouette.
+
+A depth camera at the origin of the optical frame sees, along each pixel's ray, empty space up
+to the first surface and nothing beyond it. So a point that projects onto an observed pixel
+but lies nearer than the observed depth is free, and a point that projects outside the
+object's silhouette is free too (the segmented view shows no object there). These are the
+classical free-space carving and visual-hull constraints (Curless and Levoy 1996, "A
+volumetric method for building complex models from range images"; Laurentini 1994, "The
+visual hull concept for silhouette-based image understanding"). Here they bound a completion
+network's occupancy field from above and below so that its surface passes exactly through
+the observed points and never bulges out of the silhouette, while the unseen back is left to
+the network.
+
+The view is re-rasterised from the cloud itself in normalised image coordinates
+``(x / z, y / z)``, so no camera intrinsics are needed: the pixel pitch is estimated as the
+median spacing of the projected points.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+from ..errors import InputError
+
+__all__ = ["DepthImage", "depth_image", "observation_bounds", "touch_bounds"]
+
+#: projected points used to estimate the pixel pitch (more adds time, not accuracy)
+_PITCH_SAMPLES = 2000
+
+
+@dataclass(frozen=True)
+class DepthImage:
+    """A depth cloud re-rasterised as a z-buffer in normalised image coordinates.
+
+    Attributes
+    ----------
+    z : (H, W) float
+        Depth (z, metres) of the nearest point of each pixel; pixels without a point hold
+        their nearest observed pixel's depth, so that interpolation near edges stays sane.
+    seen : (H, W) bool
+        Pixels holding a point (after closing one-pixel gaps between projected points).
+    inside : (H, W) float
+        Signed distance to the silhouette's edge in pixels, positive inside. The silhouette
+        is ``seen`` with its holes filled (a hole is missing depth, not free space).
+    lo : (2,) float
+        Normalised coordinates ``(x/z, y/z)`` of the centre of pixel ``[0, 0]``.
+    pitch : float
+        Pixel size in normalised coordinates (radians, near the optical axis).
+    """
+
+    z: np.ndarray
+    seen: np.ndarray
+    inside: np.ndarray
+    lo: np.ndarray
+    pitch: float
+
+    def lookup(self, a, b, order: int = 1):
+        """Observed depth, seen flag and silhouette distance at normalised coordinates.
+
+        Parameters
+        ----------
+        a, b : float arrays (broadcast together)
+            ``x / z`` and ``y / z`` of the query points.
+        order : int
+            Spline order of the depth and distance interpolation (0 nearest, 1 bilinear).
+
+        Returns
+        -------
+        z : float array
+            Observed depth along each query's ray.
+        seen : bool array
+            Whether the ray hit an observed pixel.
+        inside : float array
+            Signed distance to the silhouette edge, pixels (positive inside); far outside
+            the image it is very negative.
+        """
+        a, b = np.broadcast_arrays(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
+        u = (a - self.lo[0]) / self.pitch
+        v = (b - self.lo[1]) / self.pitch
+        coords = np.stack([u.ravel(), v.ravel()])
+        # Outside the image the silhouette distance keeps falling with distance: no object there.
+        far = -1e6
+        z = ndimage.map_coordinates(self.z, coords, order=order, mode="nearest")
+        inside = ndimage.map_coordinates(self.inside, coords, order=order, mode="constant", cval=far)
+        ui, vi = np.rint(coords).astype(np.int64)
+        ok = (ui >= 0) & (ui < self.seen.shape[0]) & (vi >= 0) & (vi < self.seen.shape[1])
+        seen = np.zeros(ui.shape, dtype=bool)
+        seen[ok] = self.seen[ui[ok], vi[ok]]
+        return z.reshape(a.shape), seen.reshape(a.shape), inside.reshape(a.shape)
+
+
+def _pitch(ab: np.ndarray, seed=0) -> float:
+    """Median nearest-neighbour spacing of projected points: the camera's pixel pitch."""
+    rng = np.random.default_rng(seed)
+    sample = ab if len(ab) <= _PITCH_SAMPLES else ab[rng.choice(len(ab), _PITCH_SAMPLES, replace=False)]
+    d, _ = cKDTree(ab).query(sample, k=2)
+    d = d[:, 1]
+    d = d[d > 0]
+    if len(d) == 0:
+        raise InputError("depth points all project onto one pixel; cannot rasterise the view")
+    return float(np.median(d))
+
+
+def depth_image(points, pitch: float | None = None, pad: int = 2) -> DepthImage:
+    """Re-rasterise a depth cloud seen from the origin into a z-buffer.
+
+    Parameters
+    ----------
+    points : (N, 3) float
+        Depth cloud in the camera's optical frame (all z > 0), metres.
+    pitch : float, optional
+        Pixel size in normalised image coordinates; by default the median spacing of the
+        projected points, which recovers the camera's own pixel grid.
+    pad : int
+        Empty pixels kept around the silhouette.
+
+    Returns
+    -------
+    DepthImage
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 2:
+        raise InputError(f"depth_image needs an (N >= 2, 3) cloud; got shape {pts.shape}")
+    if np.any(pts[:, 2] <= 0):
+        raise InputError("depth points must lie in front of the camera (z > 0)")
+    ab = pts[:, :2] / pts[:, 2:3]
+    if pitch is None:
+        pitch = _pitch(ab)
+    lo = ab.min(axis=0) - pad * pitch
+    idx = np.rint((ab - lo) / pitch).astype(np.int64)
+    shape = tuple(idx.max(axis=0) + pad + 1)
+    zbuf = np.full(shape, np.inf)
+    np.minimum.at(zbuf, (idx[:, 0], idx[:, 1]), pts[:, 2])
+    seen = np.isfinite(zbuf)
+    # A pixel pitch estimated from the points leaves isolated empty pixels where the
+    # projected grid beats against the raster; one closing step fills them.
+    seen = ndimage.binary_closing(seen, structure=np.ones((3, 3), bool)) | seen
+    silhouette = ndimage.binary_fill_holes(seen)
+    filled = np.isfinite(zbuf)
+    _, (ii, jj) = ndimage.distance_transform_edt(~filled, return_indices=True)
+    z = zbuf[ii, jj]
+    inside = np.where(silhouette,
+                      ndimage.distance_transform_edt(silhouette) - 0.5,
+                      0.5 - ndimage.distance_transform_edt(~silhouette))
+    return DepthImage(z=z, seen=seen, inside=inside, lo=lo, pitch=float(pitch))
+
+
+def _ramp(s: np.ndarray, width: float) -> np.ndarray:
+    """Occupancy-like ramp: 0.5 at s = 0, 0 at s <= -width, 1 at s >= width."""
+    return np.clip(0.5 + 0.5 * s / width, 0.0, 1.0)
+
+
+def observation_bounds(axes, image: DepthImage, width: float, slab: float,
+                       silhouette: bool = True):
+    """Bounds that one depth view puts on an occupancy field sampled on an axis-aligned grid.
+
+    Parameters
+    ----------
+    axes : tuple of three (n_i,) float arrays
+        Camera-frame x, y and z coordinates of the grid's samples (all z > 0).
+    image : DepthImage
+    width : float
+        Half-width of the ramp across a constraint (metres); at least the sample spacing,
+        so that marching cubes at 0.5 places the surface exactly on the constraint.
+    slab : float
+        Depth behind the observed surface forced occupied (metres): the view proves there is
+        matter at the surface, and a layer of it keeps thin objects closed.
+    silhouette : bool
+        Also bound the field to zero outside the silhouette (the visual-hull constraint).
+
+    Returns
+    -------
+    lower, upper : (n_x, n_y, n_z) float
+        The field must satisfy ``lower <= p <= upper``; ``upper`` wins where they conflict.
+        Both are 0.5 on the observed surface.
+    """
+    X, Y, Z = (np.asarray(a, dtype=np.float64) for a in axes)
+    a = X[:, None, None] / Z[None, None, :]
+    b = Y[None, :, None] / Z[None, None, :]
+    z_obs, seen, inside = image.lookup(a, b)
+    s = Z[None, None, :] - z_obs                   # > 0 behind the observed surface
+    ramp = _ramp(s, width)
+    upper = np.where(seen, ramp, 1.0)
+    lower = np.where(seen & (s <= slab), np.where(s <= width, ramp, 1.0), 0.0)
+    if silhouette:
+        # lateral distance to the silhouette edge, pixels -> metres at each sample's depth
+        lateral = inside * image.pitch * Z[None, None, :]
+        upper = np.minimum(upper, _ramp(lateral, width))
+    return lower, upper
+
+
+def touch_bounds(shape, origin, spacing: float, touches, radius: float, width: float) -> np.ndarray:
+    """Lower bound on an occupancy field that a set of contacts imposes: a solid ball at each.
+
+    Parameters
+    ----------
+    shape : tuple of 3 int
+        Samples along x, y, z.
+    origin : (3,) float
+        Position of sample ``[0, 0, 0]``.
+    spacing : float
+        Distance between samples.
+    touches : (K, 3) float
+    radius : float
+        Radius of the ball forced occupied around each contact (metres).
+    width : float
+        Half-width of the ramp at the ball's surface.
+
+    Returns
+    -------
+    (n_x, n_y, n_z) float
+        ``lower`` bound, 0 away from every touch.
+    """
+    lower = np.zeros(shape)
+    pts = np.asarray(touches, dtype=np.float64).reshape(-1, 3)
+    if len(pts) == 0:
+        return lower
+    reach = int(np.ceil((radius + width) / spacing))
+    off = np.stack(np.meshgrid(*[np.arange(-reach, reach + 1)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    near = np.rint((pts - origin) / spacing).astype(np.int64)
+    idx = near[:, None, :] + off[None]                             # (K, W, 3)
+    dist = np.linalg.norm(origin + idx * spacing - pts[:, None, :], axis=-1)
+    val = _ramp(radius - dist, width)
+    ok = np.all((idx >= 0) & (idx < np.asarray(shape)), axis=-1) & (val > 0)
+    flat = np.ravel_multi_index(tuple(idx[ok].T), shape)
+    np.maximum.at(lower.reshape(-1), flat, val[ok])
+    return lower

@@ -1,0 +1,319 @@
+"""From a 40^3 occupancy-probability grid to a mesh in the camera frame.
+
+Three extractors, selected by name through :func:`extract_surface`:
+
+``"marching-cubes"``
+    Marching cubes (Lorensen and Cline 1987, scikit-image's implementation) on the 40^3
+    probabilities at 0.5: the plain baseline.
+``"varley2017"``
+    An approximation of the post-processing of Varley et al. 2017 ("Shape Completion
+    Enabled Robotic Grasping", the authors' Mesh_Reconstruction code; REFERENCE.md section
+    5), which Watkins-Valls et al. 2019 reused: see :mod:`.meshrecon`.
+``"carved"`` (the default, ours)
+    The probabilities are upsampled, eroded by the half voxel that the "voxel intersects the
+    object" ground truth inflates every surface by, and then bounded by what the depth view
+    proves (:mod:`.carving`): free in front of the observed surface and outside the
+    silhouette, solid on and just behind it, solid at each touch. Marching cubes at 0.5 then
+    passes the surface through the observed points to sub-voxel accuracy, keeps the lateral
+    outline of the silhouette, and leaves the unseen back to the network. Small detached
+    blobs are dropped and the mesh is Taubin-smoothed (Taubin 1995, "A signal processing
+    approach to fair surface design"), which removes the marching-cubes terraces without
+    shrinking the shape the way plain Laplacian smoothing does.
+
+Every mesh is closed: the sampled volume is padded with empty samples before marching cubes.
+"""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+import trimesh
+from scipy import ndimage
+from skimage import measure
+
+from ..errors import InputError
+from ..grid import VoxelGrid
+from .carving import depth_image, observation_bounds, touch_bounds
+
+__all__ = ["SURFACES", "extract_surface", "marching_cubes", "sample_implicit", "marching_cubes_surface",
+           "carved_surface", "keep_large_components"]
+
+#: registry: surface extractor name -> function
+SURFACES: dict[str, Callable[..., trimesh.Trimesh]] = {}
+
+
+def _surface(name: str):
+    def deco(func):
+        SURFACES[name] = func
+        return func
+    return deco
+
+
+def marching_cubes(volume, origin, spacing: float, level: float = 0.5) -> trimesh.Trimesh:
+    """Closed marching-cubes surface of a sampled field, in metres.
+
+    Parameters
+    ----------
+    volume : (n_x, n_y, n_z) float or bool
+        Field sampled on an axis-aligned grid, larger inside the object.
+    origin : (3,) float
+        Position (metres) of sample ``[0, 0, 0]``; for a :class:`VoxelGrid` occupancy that is
+        the centre of voxel ``(0, 0, 0)``, ``grid.origin + grid.voxel_size / 2``.
+    spacing : float
+        Distance between samples (metres).
+    level : float
+        Iso-value of the surface.
+
+    Returns
+    -------
+    trimesh.Trimesh
+        Outward-facing, watertight (the field is padded with a layer below ``level``);
+        empty when the field never crosses ``level``.
+    """
+    vol = np.asarray(volume, dtype=np.float32)
+    if vol.ndim != 3:
+        raise InputError(f"marching cubes needs a 3D field; got shape {vol.shape}")
+    if vol.size == 0 or vol.max() <= level:
+        return trimesh.Trimesh()
+    # Padding with a value below the level closes the surface where the object reaches the
+    # edge of the sampled box.
+    padded = np.pad(vol, 1, mode="constant", constant_values=min(0.0, level - 1.0))
+    verts, faces, _, _ = measure.marching_cubes(padded, level=level, allow_degenerate=False)
+    verts = (verts - 1.0) * spacing + np.asarray(origin, dtype=np.float64)
+    # scikit-image orients triangles towards increasing values (the inside); flip them so the
+    # normals point out and the volume comes out positive.
+    return trimesh.Trimesh(verts, faces[:, ::-1], process=True)
+
+
+def sample_implicit(func, axes, factor: int = 3) -> np.ndarray:
+    """Sample an implicit function on a grid, exactly wherever its sign can change.
+
+    The function is evaluated on every ``factor``-th sample first; the coarse cells whose
+    corners disagree in sign (where the zero level passes) are then evaluated at all their
+    samples, and every other sample takes the value of its nearest coarse sample, whose sign
+    it shares. Marching cubes at 0 then sees exact values wherever it places a vertex, at
+    a fraction of the cost of a full evaluation (about ``3 / factor^2`` of it for a smooth
+    surface). Features that fit between two coarse samples can be missed.
+
+    Parameters
+    ----------
+    func : callable
+        ``func((Q, 3) points) -> (Q,) values``.
+    axes : tuple of three 1-D float arrays
+        Sample coordinates along x, y, z.
+    factor : int
+        Coarse step in samples.
+
+    Returns
+    -------
+    (n_x, n_y, n_z) float
+    """
+    n = [len(a) for a in axes]
+    # coarse nodes: every `factor`-th sample and the last one
+    nodes = [np.unique(np.r_[np.arange(0, m, factor), m - 1]) for m in n]
+    C = np.meshgrid(*[a[i] for a, i in zip(axes, nodes)], indexing="ij")
+    coarse = np.asarray(func(np.stack([c.ravel() for c in C], 1))).reshape(C[0].shape)
+    pos = coarse > 0
+    shape = tuple(len(i) - 1 for i in nodes)
+    cells = np.zeros(shape, dtype=bool)
+    for dx, dy, dz in np.ndindex(2, 2, 2):
+        cells |= pos[dx:dx + shape[0], dy:dy + shape[1], dz:dz + shape[2]] != pos[:-1, :-1, :-1]
+    # A sample belongs to the cell above it and, when it is a coarse node, to the one below
+    # too; it is evaluated exactly if either is marked.
+    above = [np.clip(np.searchsorted(i, np.arange(m), side="right") - 1, 0, len(i) - 2)
+             for i, m in zip(nodes, n)]
+    below = [np.clip(np.searchsorted(i, np.arange(m), side="left") - 1, 0, len(i) - 2)
+             for i, m in zip(nodes, n)]
+    exact = np.zeros(n, dtype=bool)
+    for pick in np.ndindex(2, 2, 2):
+        exact |= cells[np.ix_(*[(above, below)[p][a] for a, p in enumerate(pick)])]
+    nearest = [np.abs(np.arange(m)[:, None] - i[None]).argmin(axis=1) for i, m in zip(nodes, n)]
+    field = coarse[np.ix_(*nearest)]
+    idx = np.nonzero(exact)
+    if len(idx[0]):
+        field[idx] = func(np.stack([axes[a][idx[a]] for a in range(3)], 1))
+    return field
+
+
+def keep_large_components(occupied: np.ndarray, min_fraction: float, keep=None) -> np.ndarray:
+    """Drop connected blobs much smaller than the largest one.
+
+    Parameters
+    ----------
+    occupied : bool array
+    min_fraction : float
+        Components with fewer voxels than this fraction of the largest are removed.
+    keep : bool array, optional
+        Components touching a True voxel here are kept whatever their size (evidence).
+
+    Returns
+    -------
+    bool array
+        The components kept.
+    """
+    labels, n = ndimage.label(occupied)
+    if n <= 1:
+        return occupied
+    sizes = np.bincount(labels.ravel())
+    sizes[0] = 0
+    wanted = sizes >= min_fraction * sizes.max()
+    if keep is not None:
+        wanted[np.unique(labels[keep & occupied])] = True
+    wanted[0] = False
+    return wanted[labels]
+
+
+def _check(probabilities, grid: VoxelGrid, level: float) -> np.ndarray:
+    prob = np.asarray(probabilities, dtype=np.float32)
+    if prob.shape != grid.shape:
+        raise InputError(f"probabilities must have shape {grid.shape}; got {prob.shape}")
+    if not 0.0 < level < 1.0:
+        raise InputError(f"the surface level must lie strictly between 0 and 1; got {level}")
+    return prob
+
+
+@_surface("marching-cubes")
+def marching_cubes_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
+                           level: float = 0.5, stopwatch=None) -> trimesh.Trimesh:
+    """Marching cubes on the 40^3 probabilities, nothing else (the plain baseline)."""
+    _check(probabilities, grid, level)
+    return marching_cubes(probabilities, grid.origin + grid.voxel_size / 2.0, grid.voxel_size, level)
+
+
+@_surface("carved")
+def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
+                   level: float = 0.5, upsample: int = 2, order: int = 1, erode: float = 0.5,
+                   slab: float = 0.5, touch_radius: float = 0.5, silhouette: bool = True,
+                   min_component: float = 0.1, smooth_iterations: int = 10,
+                   stopwatch=None) -> trimesh.Trimesh:
+    """Our extractor: the network's field, bounded by the depth view and the touches.
+
+    Parameters
+    ----------
+    probabilities : (40, 40, 40) float
+        Network output on ``grid``.
+    grid : VoxelGrid
+    depth : (N, 3) float, optional
+        The observed cloud (camera frame, the camera at the origin). Without it this is
+        upsampled marching cubes with erosion and smoothing.
+    tactile : (K, 3) float, optional
+        Contacts; a ball of ``touch_radius`` voxels around each is forced solid.
+    level : float
+        Iso-value of the network's field.
+    upsample : int
+        Samples per voxel along each axis for the constraints and marching cubes.
+    order : int
+        Spline order of the upsampling (1 trilinear, 3 cubic).
+    erode : float
+        Voxels by which the network's surface is moved inwards before the constraints. The
+        ground truth counts a voxel occupied when the object merely intersects it, which
+        puts the 0.5 level half a voxel outside the true surface on average.
+    slab : float
+        Voxels behind the observed surface forced solid.
+    touch_radius : float
+        Radius in voxels of the solid ball at each touch.
+    silhouette : bool
+        Carve everything outside the view's silhouette.
+    min_component : float
+        Drop connected blobs smaller than this fraction of the largest (0 keeps all).
+    smooth_iterations : int
+        Taubin smoothing passes (0: none).
+    stopwatch : Stopwatch, optional
+        Receives the time of each stage.
+
+    Returns
+    -------
+    trimesh.Trimesh
+        Camera frame, metres.
+    """
+    from .base import Stopwatch  # here: base imports the methods, which import this module
+
+    sw = stopwatch or Stopwatch()
+    prob = _check(probabilities, grid, level)
+    if upsample < 1 or int(upsample) != upsample:
+        raise InputError(f"upsample must be a positive integer; got {upsample}")
+    u = int(upsample)
+    h = grid.voxel_size / u
+    with sw("upsample"):
+        # Work only on the box that can hold the surface: where the network or the evidence
+        # puts matter, plus a margin for the ramps.
+        mask = prob > 0.5 * level
+        for pts in (depth, tactile):
+            if pts is not None and len(pts):
+                idx = grid.points_to_indices(pts)
+                mask[idx[:, 0], idx[:, 1], idx[:, 2]] = True
+        if not mask.any():
+            return trimesh.Trimesh()
+        nz = np.nonzero(mask)
+        lo = np.maximum(np.array([a.min() for a in nz]) - 2, 0)
+        hi = np.minimum(np.array([a.max() for a in nz]) + 3, grid.dim)
+        crop = prob[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]
+        # grid_mode: fine sample k of a coarse voxel run sits at (k + 0.5) / u voxel widths
+        field = ndimage.zoom(crop, u, order=order, mode="nearest", grid_mode=True) if u > 1 else crop.copy()
+        if order > 1:
+            np.clip(field, 0.0, 1.0, out=field)
+        if level != 0.5:
+            # piecewise-linear remap of `level` to 0.5, so the constraints' ramps stay valid
+            field = np.where(field <= level, 0.5 * field / level,
+                             0.5 + 0.5 * (field - level) / (1.0 - level))
+        origin = grid.origin + lo * grid.voxel_size + h / 2.0    # centre of fine sample [0, 0, 0]
+    with sw("erode"):
+        r = erode * u
+        if r > 0:
+            ax = np.arange(-int(np.ceil(r)), int(np.ceil(r)) + 1)
+            ball = np.sum(np.stack(np.meshgrid(ax, ax, ax, indexing="ij")) ** 2, axis=0) <= r * r + 1e-9
+            field = ndimage.grey_erosion(field, footprint=ball)
+    with sw("carve"):
+        axes = [origin[i] + np.arange(field.shape[i]) * h for i in range(3)]
+        width = h
+        if depth is not None and len(depth):
+            image = depth_image(depth)
+            lower, upper = observation_bounds(axes, image, width, slab * grid.voxel_size, silhouette)
+            field = np.minimum(np.maximum(field, lower), upper)
+        if tactile is not None and len(tactile):
+            field = np.maximum(field, touch_bounds(field.shape, origin, h, tactile,
+                                                   touch_radius * grid.voxel_size, width))
+        if min_component > 0:
+            solid = field > 0.5
+            kept = keep_large_components(solid, min_component)
+            field = np.where(solid & ~kept, 0.0, field)
+    with sw("marching_cubes"):
+        mesh = marching_cubes(field, origin, h, 0.5)
+    with sw("smooth"):
+        if smooth_iterations > 0 and len(mesh.faces):
+            trimesh.smoothing.filter_taubin(mesh, lamb=0.5, nu=0.53, iterations=smooth_iterations)
+    return mesh
+
+
+def extract_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None,
+                    method: str = "carved", **options) -> trimesh.Trimesh:
+    """Mesh a network's occupancy probabilities.
+
+    Parameters
+    ----------
+    probabilities : (40, 40, 40) float
+        Occupancy probabilities on ``grid``, indexed ``[x, y, z]``.
+    grid : VoxelGrid
+        The grid of the depth cloud (camera frame).
+    depth : (N, 3) float, optional
+        The observed depth cloud, camera frame (used by ``"carved"`` and ``"varley2017"``).
+    tactile : (K, 3) float, optional
+        Tactile contacts, camera frame.
+    method : str
+        One of :data:`SURFACES`: ``"carved"`` (default), ``"varley2017"``, ``"marching-cubes"``.
+    **options
+        Passed to the extractor.
+
+    Returns
+    -------
+    trimesh.Trimesh
+        The surface in the camera frame, metres.
+    """
+    if method not in SURFACES:
+        raise InputError(f"unknown surface extractor {method!r}; expected one of "
+                         f"{', '.join(sorted(SURFACES))}")
+    return SURFACES[method](probabilities, grid, depth, tactile, **options)
+
+
+# The original post-processing lives in its own module; importing it registers it.
+from . import meshrecon  # noqa: E402,F401

@@ -1,0 +1,252 @@
+"""Guarded motions of the hand: approach to contact and GraspIt!'s autoGrasp.
+
+These are the two motions GraspIt! (Miller and Allen 2004) uses to turn a hand pose into a
+grasp, and that Watkins-Valls et al. 2019 use both to plan on a completion and to execute
+on the true object (REFERENCE.md section 8):
+
+* :func:`approach_to_contact` moves the palm along its approach axis (+z) in 10 mm steps
+  until a link touches the object, then bisects the last step until the gap is below the
+  0.2 mm contact threshold.
+* :func:`auto_grasp` steps all finger joints together (0.01 rad a step) towards their upper
+  limits, or towards given targets.  When a step collides, the step is bisected to the
+  threshold and the touching link stops the joints from that link back to the palm: a
+  distal contact stops the whole finger; a proximal contact stops the proximal joint while,
+  with *breakaway*, the distal joint keeps closing until it touches or reaches its limit.
+  Fingers also stop when they run into each other.
+
+Both work on a :class:`~visuotactile.grasping.collision.ObjectCollider`, built once per
+object.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+from .collision import ObjectCollider, segment_distances
+from .hand import DISTAL_LINKS, PROXIMAL_LINKS, HandConfig
+
+__all__ = ["approach_to_contact", "auto_grasp", "APPROACH_STEP", "JOINT_STEP"]
+
+#: palm travel per approach step, metres (GraspIt!)
+APPROACH_STEP = 0.010
+#: proximal-joint travel per closing step, radians (GraspIt!)
+JOINT_STEP = 0.01
+
+
+def _check_pose(pose) -> np.ndarray:
+    pose = np.asarray(pose, dtype=np.float64)
+    if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
+        raise InputError(f"palm pose must be a finite 4x4 transform; got shape {pose.shape}")
+    return pose
+
+
+def approach_to_contact(collider: ObjectCollider, pose, config: HandConfig,
+                        max_distance: float, step: float = APPROACH_STEP):
+    """Move the hand along its approach axis until it touches the object.
+
+    Parameters
+    ----------
+    collider : ObjectCollider
+        The object.
+    pose : (4, 4) float
+        Start palm pose (mesh frame); the hand moves along ``pose[:3, 2]``.
+    config : HandConfig
+        Joint values held during the approach.
+    max_distance : float
+        Longest travel, metres.
+    step : float
+        Travel per collision check before bisection, metres.
+
+    Returns
+    -------
+    pose : (4, 4) float
+        The final palm pose: within the contact threshold of the object if it touched,
+        ``max_distance`` along the approach otherwise.
+    touched : bool
+        Whether a link touched the object (also true if the hand started in collision,
+        in which case it does not move).
+    """
+    pose = _check_pose(pose)
+    if not (np.isfinite(max_distance) and max_distance >= 0):
+        raise InputError(f"max_distance must be a non-negative number of metres; got {max_distance}")
+    local = collider.hand.link_poses(config)
+    start = pose @ local
+    axis = pose[:3, 2].copy()
+
+    def collides(s: float) -> bool:
+        poses = start.copy()
+        poses[:, :3, 3] += s * axis
+        return collider.any_collision(poses)
+
+    def moved(s: float) -> np.ndarray:
+        out = pose.copy()
+        out[:3, 3] += s * axis
+        return out
+
+    if collides(0.0):
+        return pose.copy(), True
+    s = 0.0
+    tol = 0.5 * collider.threshold
+    while s < max_distance:
+        nxt = min(s + step, max_distance)
+        if collides(nxt):
+            lo, hi = s, nxt
+            while hi - lo > tol:
+                mid = 0.5 * (lo + hi)
+                if collides(mid):
+                    hi = mid
+                else:
+                    lo = mid
+            return moved(lo), True
+        s = nxt
+    return moved(max_distance), False
+
+
+def auto_grasp(collider: ObjectCollider, pose, config: HandConfig, target: HandConfig | None = None,
+               breakaway: bool = True, step: float = JOINT_STEP) -> HandConfig:
+    """Close the fingers until they touch the object or reach their limits (GraspIt! autoGrasp).
+
+    Parameters
+    ----------
+    collider : ObjectCollider
+        The object.
+    pose : (4, 4) float
+        Palm pose (mesh frame), held fixed.
+    config : HandConfig
+        Start joint values; the spread is kept.
+    target : HandConfig, optional
+        Close towards these joint values instead of the upper limits: each finger moves
+        along the straight line in joint space from its start to its target (joints already
+        past their target stay where they are).
+    breakaway : bool
+        Let the distal joint keep closing after its proximal link is stopped by a contact.
+        Without it a finger stops at its first contact, as in the paper's guarded moves.
+    step : float
+        Proximal-joint travel per collision check before bisection, radians.
+
+    Returns
+    -------
+    HandConfig
+        The closed configuration; every link that stopped on a contact lies within the
+        collider's contact threshold of the object.
+    """
+    pose = _check_pose(pose)
+    hand = collider.hand
+    config = hand.clip(config)
+    spread = config.spread
+    p = config.proximal.copy()
+    d = config.distal.copy()
+    if target is None:
+        p_end = np.full(3, hand.proximal_limits[1])
+        d_end = np.full(3, hand.distal_limits[1])
+        vp = np.full(3, step)
+        vd = vp * hand.coupling
+    else:
+        target = hand.clip(target)
+        p_end = np.maximum(target.proximal, p)
+        d_end = np.maximum(target.distal, d)
+        dp, dd = p_end - p, d_end - d
+        # steps so that neither joint moves more than its closing rate per step
+        n = np.maximum(np.ceil(np.maximum(dp / step, dd / (step * hand.coupling))), 1.0)
+        vp, vd = dp / n, dd / n
+    p_on = p_end - p > 1e-12
+    d_on = d_end - d > 1e-12
+    # in autoGrasp a finger's motor stops when the proximal joint reaches its limit
+    distal_follows = target is None
+
+    reach_p, reach_d = hand.proximal_reach(), hand.distal_reach()
+    tol = 0.5 * collider.threshold
+    r_links = np.array([hand.proximal_radius, hand.distal_radius - 0.0])
+    cap_half = np.array([0.5 * hand.proximal_link, 0.5 * (hand.distal_link - hand.distal_radius)])
+    pairs = _finger_pairs(hand, spread)
+
+    def joints_at(tau: float):
+        pp = np.where(p_on, np.minimum(p + tau * vp, p_end), p)
+        dd = np.where(d_on, np.minimum(d + tau * vd, d_end), d)
+        return pp, dd
+
+    def colliding(tau: float):
+        """Links (finger, 0 proximal / 1 distal) that collide after moving by ``tau`` steps."""
+        pp, dd = joints_at(tau)
+        hits = set()
+        segments = np.empty((3, 2, 2, 3))
+        for f in range(3):
+            local = hand.finger_link_poses(f, spread, pp[f], dd[f])
+            world = pose @ local
+            if p_on[f] and collider.link_collides(PROXIMAL_LINKS[f], world[0]):
+                hits.add((f, 0))
+            if (p_on[f] or d_on[f]) and collider.link_collides(DISTAL_LINKS[f], world[1]):
+                hits.add((f, 1))
+            if pairs:
+                centre, axis = local[:, :3, 3], local[:, :3, 2]
+                segments[f, :, 0] = centre - cap_half[:, None] * axis
+                segments[f, :, 1] = centre + cap_half[:, None] * axis
+        if pairs:
+            hits |= _finger_contacts(segments, r_links, pairs, p_on | d_on)
+        return hits
+
+    for _ in range(100000):          # a safety net: every pass advances or stops a joint
+        moving = p_on | d_on
+        if not moving.any():
+            break
+        travel = float(np.max(np.where(p_on, vp, 0.0) * reach_p + np.where(d_on, vd, 0.0) * reach_d))
+        hits = colliding(1.0)
+        if not hits:
+            p, d = joints_at(1.0)
+            reached_p = p_on & (p >= p_end - 1e-12)
+            p_on &= ~reached_p
+            if distal_follows:
+                d_on &= ~reached_p
+            d_on &= ~(d >= d_end - 1e-12)
+            continue
+        lo, hi = 0.0, 1.0
+        while (hi - lo) * travel > tol:
+            mid = 0.5 * (lo + hi)
+            h = colliding(mid)
+            if h:
+                hi, hits = mid, h
+            else:
+                lo = mid
+        p, d = joints_at(lo)
+        for f, link in hits:
+            p_on[f] = False
+            if link == 1 or not breakaway:
+                d_on[f] = False
+    return HandConfig(spread, p, d)
+
+
+def _finger_pairs(hand, spread: float):
+    """Finger pairs whose links can ever meet at this spread.
+
+    Fingers flex in vertical planes; two parallel planes further apart than the two
+    capsules' radii never meet (fingers 1 and 2 pass either side of finger 3 at spread 0).
+    """
+    out = []
+    r = hand.proximal_radius + hand.proximal_radius
+    for i, j in ((0, 1), (0, 2), (1, 2)):
+        pi_, ui = hand.finger_base(i, spread)
+        pj, uj = hand.finger_base(j, spread)
+        ni = np.cross(ui, [0.0, 0.0, 1.0])
+        if np.linalg.norm(np.cross(ni, np.cross(uj, [0.0, 0.0, 1.0]))) < 1e-9:
+            if abs(float(ni @ (pj - pi_))) > r:
+                continue
+        out.append((i, j))
+    return out
+
+
+def _finger_contacts(segments: np.ndarray, radii: np.ndarray, pairs, moving: np.ndarray) -> set:
+    """Links of moving fingers whose capsules overlap another finger's capsules."""
+    rows = [(i, a, j, b) for i, j in pairs if moving[i] or moving[j]
+            for a in (0, 1) for b in (0, 1)]
+    if not rows:
+        return set()
+    idx = np.array(rows)
+    s1 = segments[idx[:, 0], idx[:, 1]]
+    s2 = segments[idx[:, 2], idx[:, 3]]
+    dist = segment_distances(s1[:, 0], s1[:, 1], s2[:, 0], s2[:, 1])
+    touching = dist < radii[idx[:, 1]] + radii[idx[:, 3]]
+    hits = set()
+    for i, a, j, b in idx[touching]:
+        hits.add((int(i), int(a)))
+        hits.add((int(j), int(b)))
+    return hits

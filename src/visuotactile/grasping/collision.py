@@ -1,0 +1,281 @@
+"""Collision and contact between the hand's primitives and an object mesh (python-fcl).
+
+GraspIt! decides when a moving link stops and where a grasp touches the object from
+collision queries against the object's triangles; here python-fcl does the same against a
+bounding-volume hierarchy (OBB/RSS tree) built **once per object** by
+:class:`ObjectCollider`.  The hand's collision objects are built once too and only their
+transforms change between queries, which keeps one query near 10 microseconds.
+
+A link is *in contact* when it lies within the contact threshold (0.2 mm, GraspIt!'s
+value) of the object; contacts are found by colliding copies of the primitives grown by the
+threshold, and each contact's normal is the normal of the object triangle it lies on,
+oriented out of the object (towards the hand), because fcl's own contact normals between a
+primitive and a triangle soup are not reliable for that purpose.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import fcl
+import numpy as np
+import trimesh
+
+from ..errors import InputError
+from .hand import BarrettHand
+
+__all__ = ["CONTACT_THRESHOLD", "Contacts", "ObjectCollider", "segment_distances"]
+
+#: distance below which a link touches the object (GraspIt!'s contact threshold), metres
+CONTACT_THRESHOLD = 2e-4
+
+#: contact points of one link within one cell of this size are merged into one point
+#: contact (metres): a patch of touching triangles is one contact, as in GraspIt!, and the
+#: wrench hull stays small enough for QHull to be quick
+_MERGE_CELL = 0.01
+
+
+@dataclass(frozen=True)
+class Contacts:
+    """Point contacts between the hand and an object.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+        Contact positions on the object surface (metres, the mesh's frame).
+    normals : (n, 3) float
+        Unit surface normals at the contacts, pointing out of the object (towards the hand).
+    links : (n,) int
+        Index into ``hand.LINK_NAMES`` of the link that makes each contact.
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    links: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    @classmethod
+    def empty(cls) -> "Contacts":
+        return cls(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=int))
+
+
+def _fcl_geometry(shape) -> fcl.CollisionGeometry:
+    if shape.kind == "box":
+        return fcl.Box(*shape.size)
+    if shape.kind == "capsule":
+        return fcl.Capsule(*shape.size)
+    raise InputError(f"unknown primitive kind {shape.kind!r}; expected 'box' or 'capsule'")
+
+
+def _bounding_radius(shape) -> float:
+    if shape.kind == "box":
+        return 0.5 * float(np.linalg.norm(shape.size))
+    return shape.size[0] + 0.5 * shape.size[1]
+
+
+def _as_mesh(mesh) -> trimesh.Trimesh:
+    if not isinstance(mesh, trimesh.Trimesh):
+        raise InputError(f"object must be a trimesh.Trimesh; got {type(mesh).__name__}")
+    if len(mesh.faces) == 0:
+        raise InputError("object mesh has 0 faces; need a surface to collide with")
+    if not np.all(np.isfinite(mesh.vertices)):
+        raise InputError("object mesh has non-finite vertices")
+    return mesh
+
+
+class ObjectCollider:
+    """An object mesh ready for collision queries against the hand's links.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+        The object, in the frame the hand poses are given in (need not be watertight).
+    hand : BarrettHand, optional
+        The hand whose primitives are queried; the default BH8-280 if omitted.
+    threshold : float
+        Contact threshold in metres.
+
+    Notes
+    -----
+    A bounding-sphere test rejects links far from the object before fcl is called; in a
+    typical grasp most queries end there.
+    """
+
+    def __init__(self, mesh, hand: BarrettHand | None = None,
+                 threshold: float = CONTACT_THRESHOLD):
+        self.mesh = _as_mesh(mesh)
+        self.hand = hand if hand is not None else BarrettHand()
+        self.threshold = float(threshold)
+        vertices = np.ascontiguousarray(self.mesh.vertices, dtype=np.float64)
+        faces = np.ascontiguousarray(self.mesh.faces, dtype=np.int32)
+        bvh = fcl.BVHModel()
+        bvh.beginModel(len(vertices), len(faces))
+        bvh.addSubModel(vertices, faces)
+        bvh.endModel()
+        self._object = fcl.CollisionObject(bvh, fcl.Transform())
+        self._face_normals = np.asarray(self.mesh.face_normals)
+        lo, hi = self.mesh.bounds
+        #: centre and radius of a sphere enclosing the object (broad phase)
+        self.center = 0.5 * (lo + hi)
+        self.radius = float(np.linalg.norm(vertices - self.center, axis=1).max())
+
+        shapes = self.hand.link_shapes()
+        grown = self.hand.link_shapes(inflate=self.threshold)
+        self._links = [fcl.CollisionObject(_fcl_geometry(s), fcl.Transform()) for s in shapes]
+        self._grown = [fcl.CollisionObject(_fcl_geometry(s), fcl.Transform()) for s in grown]
+        self._link_radius = np.array([_bounding_radius(s) for s in grown])
+        self._request = fcl.CollisionRequest()
+        self._contact_request = fcl.CollisionRequest(num_max_contacts=256, enable_contact=True)
+        #: number of narrow-phase (fcl) queries made, for profiling
+        self.n_queries = 0
+
+    # ------------------------------------------------------------------ queries
+    def near(self, link: int, pose: np.ndarray) -> bool:
+        """Whether a link's bounding sphere reaches the object's (cheap broad phase)."""
+        d = pose[:3, 3] - self.center
+        r = self.radius + self._link_radius[link]
+        return float(d @ d) <= r * r
+
+    def link_collides(self, link: int, pose: np.ndarray) -> bool:
+        """Whether one link, at ``pose`` (4x4, mesh frame), intersects the object."""
+        if not self.near(link, pose):
+            return False
+        obj = self._links[link]
+        obj.setRotation(pose[:3, :3])
+        obj.setTranslation(pose[:3, 3])
+        self.n_queries += 1
+        return fcl.collide(obj, self._object, self._request, fcl.CollisionResult()) > 0
+
+    def collisions(self, poses: np.ndarray, links=None) -> np.ndarray:
+        """Which links intersect the object.
+
+        Parameters
+        ----------
+        poses : (9, 4, 4) float
+            Link poses from :meth:`BarrettHand.link_poses`, in the mesh frame.
+        links : sequence of int, optional
+            Links to test (all if omitted).
+
+        Returns
+        -------
+        (len(links),) bool
+        """
+        links = range(len(self._links)) if links is None else links
+        return np.array([self.link_collides(i, poses[i]) for i in links], dtype=bool)
+
+    def any_collision(self, poses: np.ndarray, links=None) -> bool:
+        """Whether any of ``links`` intersects the object (stops at the first hit)."""
+        links = range(len(self._links)) if links is None else links
+        return any(self.link_collides(i, poses[i]) for i in links)
+
+    def contacts(self, poses: np.ndarray, links=None) -> Contacts:
+        """Point contacts of the links lying within the contact threshold of the object.
+
+        Parameters
+        ----------
+        poses : (9, 4, 4) float
+            Link poses in the mesh frame.
+        links : sequence of int, optional
+            Links to test (all if omitted).
+
+        Returns
+        -------
+        Contacts
+            Contacts of one link within a 1 cm cell are merged into one.
+        """
+        links = range(len(self._grown)) if links is None else links
+        shapes = self.hand.link_shapes(inflate=self.threshold)
+        pts, nrm, idx = [], [], []
+        for i in links:
+            pose = poses[i]
+            if not self.near(i, pose):
+                continue
+            obj = self._grown[i]
+            obj.setRotation(pose[:3, :3])
+            obj.setTranslation(pose[:3, 3])
+            result = fcl.CollisionResult()
+            self.n_queries += 1
+            if fcl.collide(obj, self._object, self._contact_request, result) == 0:
+                continue
+            p = np.array([c.pos for c in result.contacts])
+            # fcl reports the triangle index in whichever of b1, b2 belongs to the mesh
+            tri = np.array([c.b1 if c.b1 >= 0 else c.b2 for c in result.contacts])
+            n = self._face_normals[tri]
+            # orient each normal out of the object, i.e. towards the link's core
+            core = _link_core_points(shapes[i], pose, p)
+            flip = np.einsum("ij,ij->i", n, core - p) < 0
+            n = np.where(flip[:, None], -n, n)
+            p, n = _merge(p, n)
+            pts.append(p)
+            nrm.append(n)
+            idx.append(np.full(len(p), i))
+        if not pts:
+            return Contacts.empty()
+        return Contacts(np.vstack(pts), np.vstack(nrm), np.concatenate(idx))
+
+
+def _link_core_points(shape, pose: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """For each point, the nearest point of the link's core (capsule axis or box centre)."""
+    centre = pose[:3, 3]
+    if shape.kind == "box":
+        return np.broadcast_to(centre, points.shape)
+    axis = pose[:3, 2]
+    half = 0.5 * shape.size[1]
+    t = np.clip((points - centre) @ axis, -half, half)
+    return centre + t[:, None] * axis
+
+
+def _merge(points: np.ndarray, normals: np.ndarray):
+    """Average the contacts falling in the same cell (one point contact per patch)."""
+    cells = np.floor(points / _MERGE_CELL).astype(np.int64)
+    _, inverse = np.unique(cells, axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    k = inverse.max() + 1
+    counts = np.bincount(inverse, minlength=k)[:, None]
+    p = np.zeros((k, 3))
+    n = np.zeros((k, 3))
+    np.add.at(p, inverse, points)
+    np.add.at(n, inverse, normals)
+    p /= counts
+    norm = np.linalg.norm(n, axis=1, keepdims=True)
+    # opposite normals cancel only on a two-sided sheet; keep any valid one then
+    n = np.where(norm > 1e-9, n / np.maximum(norm, 1e-12), normals[np.unique(inverse, return_index=True)[1]])
+    return p, n
+
+
+def segment_distances(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+    """Shortest distances between pairs of line segments ``p0-p1`` and ``q0-q1``.
+
+    Hand-written (Ericson, "Real-Time Collision Detection", 2005, section 5.1.9) because the
+    finger-against-finger test needs a dozen capsule pairs per closing step and one
+    vectorised call is far cheaper than a dozen fcl calls.
+
+    Parameters
+    ----------
+    p0, p1, q0, q1 : (n, 3) float
+        Segment end points.
+
+    Returns
+    -------
+    (n,) float
+    """
+    d1 = p1 - p0
+    d2 = q1 - q0
+    r = p0 - q0
+    a = np.einsum("ij,ij->i", d1, d1)
+    e = np.einsum("ij,ij->i", d2, d2)
+    f = np.einsum("ij,ij->i", d2, r)
+    c = np.einsum("ij,ij->i", d1, r)
+    b = np.einsum("ij,ij->i", d1, d2)
+    denom = a * e - b * b
+    eps = 1e-15
+    # closest parameter on the first segment's line, clamped; parallel segments take s = 0
+    s = np.where(denom > eps, np.clip((b * f - c * e) / np.maximum(denom, eps), 0.0, 1.0), 0.0)
+    t = (b * s + f) / np.maximum(e, eps)
+    # re-clamp t, then recompute s for the clamped t
+    t_clamped = np.clip(t, 0.0, 1.0)
+    s = np.where(t != t_clamped, np.clip((b * t_clamped - c) / np.maximum(a, eps), 0.0, 1.0), s)
+    t = t_clamped
+    diff = (p0 + s[:, None] * d1) - (q0 + t[:, None] * d2)
+    return np.linalg.norm(diff, axis=1)

@@ -1,0 +1,504 @@
+"""Training a completion network: ``visuotactile train``.
+
+The schedule is the paper's (Watkins-Valls et al. 2019, Sec. III-B, after Varley et al. 2017;
+REFERENCE.md section 4): voxel-wise binary cross-entropy, Adam with lr 1e-4 and default
+betas, batch 32, batches drawn at random *with replacement* and training counted in steps;
+every ``eval_every`` steps (the original's 100-batch "epoch") the network is scored on a fixed
+sample of each split (cross-entropy and Jaccard of the output thresholded at 0.5), and the
+weights with the best holdout Jaccard are kept.
+
+Files, for ``--out DIR/NAME.pt``:
+
+- ``DIR/NAME.pt``: the best weights (a checkpoint of :mod:`visuotactile.models.checkpoint`);
+- ``DIR/NAME.last.pt``: the latest state with optimizer and RNG states; re-running the same
+  command resumes from it with the step count and the log intact (raise ``--steps`` to
+  train on);
+- ``DIR/NAME.log.csv``: one row per split per evaluation: ``step, split, loss, jaccard,
+  wall_s, lr`` (``split`` ``train_batches`` is the mean over the training batches since the
+  previous row).
+
+Under ``torchrun`` the same command trains data-parallel (``DistributedDataParallel``; gloo
+on CPU, NCCL on CUDA): the batch of ``--batch-size`` grids is split over the processes, each
+evaluates a share of the evaluation sample, and only rank 0 writes files.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.distributed as dist
+import torch.nn.functional as F
+from torch.utils.data import DataLoader, Dataset, Sampler, Subset
+
+from .errors import InputError
+from .models import ARCHITECTURES, DEFAULT_ARCH, build_model, in_channels
+from .models.checkpoint import load_checkpoint, save_checkpoint
+from .models.inputs import check_input_spec
+
+__all__ = ["train", "run_cli", "TrainResult", "SPLITS", "LOG_COLUMNS", "run_paths"]
+
+SPLITS = ("train", "holdout_view", "holdout_mesh")
+LOG_COLUMNS = ("step", "split", "loss", "jaccard", "wall_s", "lr")
+#: the original's "epoch": 100 random batches between evaluations
+DEFAULT_EVAL_EVERY = 100
+#: batches of each split scored per evaluation (the original's 10)
+DEFAULT_EVAL_BATCHES = 10
+#: also write the resume file this often, so a killed run loses at most this much work
+RESUME_SAVE_SECONDS = 600.0
+
+
+@dataclass
+class TrainResult:
+    """What a training run produced.
+
+    Attributes
+    ----------
+    model : CompletionNet
+        The network after the last step (this process's replica; the best weights are in
+        ``out``).
+    step : int
+        Steps done.
+    best_step : int
+        Step of the best holdout Jaccard.
+    best_metrics : dict
+        ``{split: {"loss": ..., "jaccard": ...}}`` at ``best_step``.
+    out, last, log : Path
+        The best weights, the resume file and the CSV log.
+    """
+
+    model: torch.nn.Module
+    step: int
+    best_step: int
+    best_metrics: dict = field(default_factory=dict)
+    out: Path | None = None
+    last: Path | None = None
+    log: Path | None = None
+
+
+def run_paths(out) -> tuple[Path, Path, Path]:
+    """The best-weights, resume and log paths of a run writing ``out``."""
+    out = Path(out)
+    suffix = out.suffix or ".pt"
+    return out, out.with_name(f"{out.stem}.last{suffix}"), out.with_name(f"{out.stem}.log.csv")
+
+
+# ----------------------------------------------------------------------------- data
+class _StepBatches(Sampler):
+    """Index batches for steps ``start + 1 .. steps``, drawn with replacement.
+
+    The batch of step ``s`` on rank ``r`` comes from ``numpy.random.default_rng((seed, r,
+    s))``: it depends on nothing but those three numbers, so a resumed run draws exactly the
+    batches the uninterrupted run would have, with no sampler state to save.
+    """
+
+    def __init__(self, n: int, batch: int, seed: int, rank: int, start: int, steps: int):
+        self.n, self.batch, self.seed, self.rank = n, batch, seed, rank
+        self.start, self.steps = start, steps
+
+    def __len__(self):
+        return self.steps - self.start
+
+    def __iter__(self):
+        for step in range(self.start + 1, self.steps + 1):
+            rng = np.random.default_rng((self.seed, self.rank, step))
+            yield rng.integers(0, self.n, size=self.batch).tolist()
+
+
+def _open_splits(data, inputs: str, channels: str, touch_augment: bool, seed: int) -> dict:
+    """``{split: Dataset}`` of the non-empty splits of a triplet file or a given mapping."""
+    if isinstance(data, (str, os.PathLike)):
+        path = Path(data)
+        if not path.is_file():
+            raise InputError(f"dataset {path} does not exist; build one with "
+                             "'visuotactile dataset build ... --out FILE.h5'")
+        from .dataset.torch_dataset import TripletDataset
+
+        sets = {s: TripletDataset(path, s, inputs=inputs, channels=channels,
+                                  touch_augment=touch_augment and s == "train", seed=seed)
+                for s in SPLITS}
+    else:
+        sets = dict(data)
+        unknown = set(sets) - set(SPLITS)
+        if unknown:
+            raise InputError(f"unknown split(s) {sorted(unknown)}; expected {', '.join(SPLITS)}")
+    sets = {s: d for s, d in sets.items() if len(d) > 0}
+    if "train" not in sets:
+        raise InputError(f"the dataset has no training views; need at least one in split 'train'")
+    return sets
+
+
+def _eval_sample(n: int, size: int, seed: int, split_index: int) -> np.ndarray:
+    # A fixed sample per split, the same at every evaluation, so that successive scores (and
+    # the choice of the best checkpoint) differ by the network only, not by the draw.
+    rng = np.random.default_rng((seed, 1 << 16, split_index))
+    return np.sort(rng.choice(n, size=min(n, size), replace=False))
+
+
+# ----------------------------------------------------------------------------- metrics
+def _batch_scores(logits: torch.Tensor, target: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per-grid mean cross-entropy and Jaccard at 0.5 (empty vs empty counts as 1).
+
+    Computed here, batched on the training device, rather than through
+    :mod:`visuotactile.metrics`, which scores one numpy grid at a time.
+    """
+    bce = F.binary_cross_entropy_with_logits(logits, target, reduction="none").flatten(1).mean(1)
+    pred, truth = (logits > 0).flatten(1), (target > 0.5).flatten(1)
+    inter = (pred & truth).sum(1).double()
+    union = (pred | truth).sum(1).double()
+    jac = torch.where(union > 0, inter / union.clamp(min=1), torch.ones_like(union))
+    return bce.double(), jac
+
+
+def _allreduce(values: torch.Tensor, world: int) -> torch.Tensor:
+    if world > 1:
+        values = values.clone()
+        dist.all_reduce(values)
+    return values
+
+
+@torch.no_grad()
+def _evaluate(net, loader, device, world: int) -> dict:
+    net.eval()
+    sums = torch.zeros(3, dtype=torch.float64, device=device)
+    for x, y in loader:
+        bce, jac = _batch_scores(net(x.to(device)), y.to(device))
+        sums += torch.stack([bce.sum(), jac.sum(), torch.tensor(float(len(bce)), device=device,
+                                                              dtype=torch.float64)])
+    net.train()
+    loss, jac, n = _allreduce(sums, world).tolist()
+    return {"loss": loss / max(n, 1), "jaccard": jac / max(n, 1)}
+
+
+# ----------------------------------------------------------------------------- distributed
+def _distributed_env() -> tuple[int, int, int]:
+    """(rank, world size, local rank) from torchrun's environment, or (0, 1, 0)."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world <= 1:
+        return 0, 1, 0
+    return int(os.environ["RANK"]), world, int(os.environ.get("LOCAL_RANK", "0"))
+
+
+def _pick_device(device, local_rank: int) -> torch.device:
+    if device is None:
+        device = "cuda" if torch.cuda.is_available() else "cpu"
+    try:
+        dev = torch.device(device)
+    except RuntimeError:
+        raise InputError(f"unknown torch device {device!r}; expected e.g. cpu, cuda, cuda:1") from None
+    if dev.type == "cuda":
+        if not torch.cuda.is_available():
+            raise InputError(f"device {device!r} asked for, but no CUDA device is available; "
+                             "use --device cpu")
+        if dev.index is None:
+            dev = torch.device("cuda", local_rank % torch.cuda.device_count())
+        torch.cuda.set_device(dev)
+    return dev
+
+
+def _sync_buffers(net, world: int) -> None:
+    # DDP broadcasts rank 0's buffers (batch-norm running statistics) at each forward, but
+    # the forward then updates them from the local batch; evaluation and saving use rank 0's.
+    if world > 1:
+        for b in net.buffers():
+            dist.broadcast(b, 0)
+
+
+def _broadcast(obj, rank: int, world: int):
+    if world == 1:
+        return obj
+    box = [obj if rank == 0 else None]
+    dist.broadcast_object_list(box, src=0)
+    return box[0]
+
+
+# ----------------------------------------------------------------------------- log
+def _read_log(path: Path, upto: int) -> list[dict]:
+    """Rows of an existing log with ``step <= upto`` (later rows belong to lost work)."""
+    if not path.is_file():
+        return []
+    rows = []
+    with open(path, newline="") as fh:
+        for row in csv.DictReader(fh):
+            try:
+                if int(row["step"]) <= upto:
+                    rows.append(row)
+            except (KeyError, TypeError, ValueError):  # a torn last line
+                continue
+    return rows
+
+
+def _write_log(path: Path, rows: list[dict]) -> None:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=LOG_COLUMNS, lineterminator="\n")
+    w.writeheader()
+    w.writerows({k: r[k] for k in LOG_COLUMNS} for r in rows)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(buf.getvalue())
+    os.replace(tmp, path)
+
+
+def _append_log(path: Path, rows: list[dict]) -> None:
+    with open(path, "a", newline="") as fh:
+        csv.DictWriter(fh, fieldnames=LOG_COLUMNS, lineterminator="\n").writerows(rows)
+        fh.flush()
+
+
+# ----------------------------------------------------------------------------- train
+def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
+          arch: str | None = None, hparams: dict | None = None, steps: int | None = None,
+          batch_size: int = 32, lr: float = 1e-4, eval_every: int | None = None,
+          eval_batches: int = DEFAULT_EVAL_BATCHES, touch_augment: bool = False, seed: int = 0,
+          device=None, threads: int | None = None, workers: int | None = None,
+          progress: bool | None = None, log=None) -> TrainResult:
+    """Train a completion network, resuming an interrupted run of the same configuration.
+
+    Parameters
+    ----------
+    data : str, Path or mapping
+        A triplet file (``visuotactile dataset build``), or ``{split: Dataset}`` with
+        ``"train"`` and optionally ``"holdout_view"``, ``"holdout_mesh"``; items are
+        ``(x [C, 40, 40, 40], y [40, 40, 40])`` float32 tensors.
+    out : str or Path
+        Where the best weights go; the resume file and the log go beside it
+        (:func:`run_paths`).
+    inputs : {"depth", "tactile", "depth+tactile"}
+    channels : {"merged", "separate"}
+    arch : str, optional
+        A key of :data:`visuotactile.models.ARCHITECTURES` (default: ``vtnet``).
+    hparams : dict, optional
+        The architecture's keyword arguments (e.g. ``{"width": 0.5}``).
+    steps : int, optional
+        Optimizer steps in all (default: the architecture's ``default_steps``).
+    batch_size, lr
+        The paper's 32 and 1e-4 by default; under torchrun the batch is split over the
+        processes and must divide evenly.
+    eval_every : int, optional
+        Steps between evaluations (default 100, the original's epoch).
+    eval_batches : int
+        Batches of each split in the fixed evaluation sample.
+    touch_augment : bool
+        Draw fresh Algorithm 1 touches for the training views at every access (triplet
+        files only).
+    seed : int
+        Seeds the initialisation, the batches and the evaluation sample.
+    device : str, optional
+        Default ``cuda`` when present, else ``cpu``.
+    threads : int, optional
+        CPU threads per process (default: the usable cores divided among this machine's
+        processes).
+    workers : int, optional
+        DataLoader worker processes (default 0 on CPU, where they would take cores from the
+        network, and 2 on CUDA).
+    progress : bool, optional
+        Show a progress bar (default: when stderr is a terminal).
+    log : callable, optional
+        Called with one-line messages (default: print to stderr on rank 0).
+
+    Returns
+    -------
+    TrainResult
+    """
+    check_input_spec(inputs, channels)
+    arch = arch or DEFAULT_ARCH
+    if arch not in ARCHITECTURES:
+        raise InputError(f"unknown architecture {arch!r}; expected one of "
+                         f"{', '.join(sorted(ARCHITECTURES))}")
+    steps = ARCHITECTURES[arch].default_steps if steps is None else int(steps)
+    eval_every = DEFAULT_EVAL_EVERY if eval_every is None else int(eval_every)
+    for name, v in (("steps", steps), ("batch size", batch_size), ("eval_every", eval_every),
+                    ("eval_batches", eval_batches)):
+        if v < 1:
+            raise InputError(f"{name} must be a positive integer; got {v}")
+    if not (lr > 0 and math.isfinite(lr)):
+        raise InputError(f"learning rate must be a positive number; got {lr}")
+
+    rank, world, local_rank = _distributed_env()
+    if batch_size % world:
+        raise InputError(f"batch size {batch_size} does not split evenly over {world} processes")
+    dev = _pick_device(device, local_rank)
+    own_group = world > 1 and not dist.is_initialized()
+    if own_group:
+        dist.init_process_group("nccl" if dev.type == "cuda" else "gloo")
+    if log is None:
+        def log(msg):
+            if rank == 0:
+                print(f"visuotactile train: {msg}", file=sys.stderr, flush=True)
+    if threads is None and dev.type == "cpu":
+        local_world = int(os.environ.get("LOCAL_WORLD_SIZE", "1"))
+        threads = max(1, len(os.sched_getaffinity(0)) // local_world)
+    if threads is not None:
+        if threads < 1:
+            raise InputError(f"threads must be a positive integer; got {threads}")
+        torch.set_num_threads(int(threads))
+    workers = (0 if dev.type == "cpu" else 2) if workers is None else int(workers)
+
+    try:
+        return _train(data, Path(out), inputs, channels, arch, dict(hparams or {}), steps,
+                      batch_size, lr, eval_every, eval_batches, touch_augment, seed, dev,
+                      workers, progress, log, rank, world)
+    finally:
+        if own_group:
+            dist.destroy_process_group()
+
+
+def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, eval_every,
+           eval_batches, touch_augment, seed, dev, workers, progress, log, rank, world):
+    out_path, last_path, log_path = run_paths(out)
+    sets = _open_splits(data, inputs, channels, touch_augment, seed)
+    holdout = next((s for s in ("holdout_mesh", "holdout_view") if s in sets), "train")
+    if holdout == "train":
+        log("no holdout split: the best checkpoint is chosen on the training views")
+    torch.manual_seed(seed)
+    net = build_model(arch, in_channels(channels), **hparams)
+    net.set_input_spec(inputs, channels)
+    net.to(dev)
+    opt = torch.optim.Adam(net.parameters(), lr=lr, betas=(0.9, 0.999), eps=1e-8)
+    # what a resumed run must share with the one it continues (--steps may grow)
+    config = {"arch": arch, "hparams": net.hparams, "inputs": inputs, "channels": channels,
+              "batch_size": batch_size, "lr": lr, "seed": seed, "touch_augment": touch_augment,
+              "split_sizes": {s: len(d) for s, d in sets.items()}}
+
+    # ---- resume: rank 0 reads the file and hands it to the others, who may not see it
+    state = None
+    if rank == 0 and last_path.is_file():
+        try:
+            state = load_checkpoint(last_path)
+            old = state.get("meta", {}).get("config")
+            if old != config or "training" not in state:
+                raise InputError(f"{last_path} holds a run of another configuration ({old}); "
+                                 f"this run is {config}. Delete it to start over, or choose "
+                                 "another --out")
+        except InputError as exc:
+            state = exc  # raised on every rank below, so none waits for the others forever
+    state = _broadcast(state, rank, world)
+    if isinstance(state, InputError):
+        raise state
+    start, wall0, best = 0, 0.0, {"step": 0, "jaccard": -math.inf, "metrics": {}}
+    if state is not None:
+        net.load_state_dict(state["state_dict"])
+        tr = state["training"]
+        opt.load_state_dict(tr["optimizer"])
+        torch.set_rng_state(tr["rng_cpu"])
+        if dev.type == "cuda" and tr.get("rng_cuda") is not None:
+            torch.cuda.set_rng_state(tr["rng_cuda"])
+        start, wall0, best = int(tr["step"]), float(tr["wall_s"]), dict(tr["best"])
+        log(f"resuming from {last_path} at step {start} of {steps}")
+    if rank == 0:
+        out_path.parent.mkdir(parents=True, exist_ok=True)
+        _write_log(log_path, _read_log(log_path, start) if state is not None else [])
+
+    model = net
+    if world > 1:
+        from torch.nn.parallel import DistributedDataParallel
+
+        model = DistributedDataParallel(net, device_ids=[dev.index] if dev.type == "cuda" else None)
+
+    per_rank = batch_size // world
+    pin = dev.type == "cuda"
+    train_loader = DataLoader(sets["train"],
+                              batch_sampler=_StepBatches(len(sets["train"]), per_rank, seed, rank,
+                                                         start, steps),
+                              num_workers=workers, pin_memory=pin)
+    eval_loaders = {}
+    for split, ds in sets.items():
+        idx = _eval_sample(len(ds), eval_batches * batch_size, seed, SPLITS.index(split))
+        eval_loaders[split] = DataLoader(Subset(ds, idx[rank::world].tolist()),
+                                         batch_size=per_rank, num_workers=workers, pin_memory=pin)
+
+    def training_state(step):
+        return {"step": step, "wall_s": wall0 + time.perf_counter() - t0, "best": best,
+                "optimizer": opt.state_dict(), "rng_cpu": torch.get_rng_state(),
+                "rng_cuda": torch.cuda.get_rng_state() if dev.type == "cuda" else None}
+
+    def meta(step, metrics):
+        return {"step": step, "metrics": metrics, "config": config, "holdout": holdout,
+                "world_size": world, "data": str(data) if isinstance(data, (str, os.PathLike))
+                else None}
+
+    if start >= steps:
+        log(f"{last_path} is already at step {start} (asked for {steps}); nothing to do")
+        return TrainResult(net, start, best["step"], best["metrics"], out_path, last_path, log_path)
+
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=steps, initial=start, unit="step", desc="train", dynamic_ncols=True,
+               disable=(rank != 0) or (None if progress is None else not progress))
+    t0 = time.perf_counter()
+    last_save = t0
+    run_sums = torch.zeros(3, dtype=torch.float64, device=dev)
+    step = start
+    net.train()
+    try:
+        for step, (x, y) in enumerate(train_loader, start=start + 1):
+            x, y = x.to(dev, non_blocking=pin), y.to(dev, non_blocking=pin)
+            if step == start + 1 and x.shape[1] != net.in_channels:
+                raise InputError(f"the dataset gives {x.shape[1]} input channel(s); "
+                                 f"channels={channels!r} needs {net.in_channels}")
+            logits = model(x)
+            loss = F.binary_cross_entropy_with_logits(logits, y)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            with torch.no_grad():
+                bce, jac = _batch_scores(logits.detach(), y)
+                run_sums += torch.stack([bce.sum(), jac.sum(),
+                                         torch.tensor(float(len(bce)), dtype=torch.float64,
+                                                      device=dev)])
+            bar.update(1)
+
+            if step % eval_every == 0 or step == steps:
+                _sync_buffers(net, world)
+                wall = wall0 + time.perf_counter() - t0
+                lr_now = opt.param_groups[0]["lr"]
+                l_sum, j_sum, n = _allreduce(run_sums, world).tolist()
+                run_sums.zero_()
+                metrics = {"train_batches": {"loss": l_sum / n, "jaccard": j_sum / n}}
+                metrics.update({s: _evaluate(net, ld, dev, world) for s, ld in eval_loaders.items()})
+                improved = metrics[holdout]["jaccard"] > best["jaccard"]
+                if improved:
+                    best = {"step": step, "jaccard": metrics[holdout]["jaccard"], "metrics": metrics}
+                if rank == 0:
+                    _append_log(log_path, [{"step": step, "split": s, "loss": f"{m['loss']:.6f}",
+                                            "jaccard": f"{m['jaccard']:.6f}", "wall_s": f"{wall:.1f}",
+                                            "lr": f"{lr_now:g}"} for s, m in metrics.items()])
+                    if improved:
+                        save_checkpoint(out_path, net, meta(step, metrics))
+                    save_checkpoint(last_path, net, meta(step, metrics), training=training_state(step))
+                    last_save = time.perf_counter()
+                bar.set_postfix(loss=f"{metrics['train_batches']['loss']:.4f}",
+                                **{f"J_{holdout}": f"{metrics[holdout]['jaccard']:.3f}"})
+                log(f"step {step}: " + ", ".join(f"{s} J={m['jaccard']:.3f} loss={m['loss']:.4f}"
+                                                  for s, m in metrics.items()))
+            elif time.perf_counter() - last_save > RESUME_SAVE_SECONDS:
+                # only between evaluations: nothing else is in flight, so the state is whole
+                _sync_buffers(net, world)
+                if rank == 0:
+                    save_checkpoint(last_path, net, meta(step, {}), training=training_state(step))
+                last_save = time.perf_counter()
+    finally:
+        bar.close()
+    return TrainResult(net, step, best["step"], best["metrics"], out_path, last_path, log_path)
+
+
+def run_cli(args) -> int:
+    """``visuotactile train`` (flags in :mod:`visuotactile.cli`)."""
+    hparams = {} if args.width is None else {"width": args.width}
+    result = train(args.data, args.out, inputs=args.inputs, channels=args.channels,
+                   arch=args.arch, hparams=hparams, steps=args.steps, batch_size=args.batch_size,
+                   lr=args.lr, eval_every=args.eval_every,
+                   touch_augment=getattr(args, "touch_augment", False), seed=args.seed,
+                   device=args.device, threads=args.threads)
+    if _distributed_env()[0] == 0:
+        m = result.best_metrics
+        score = ", ".join(f"{s} {v['jaccard']:.3f}" for s, v in m.items() if s != "train_batches")
+        print(f"best weights (step {result.best_step}; Jaccard {score}): {result.out}")
+        print(f"log: {result.log}; resume file: {result.last}")
+    return 0

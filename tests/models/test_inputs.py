@@ -1,0 +1,48 @@
+import numpy as np
+import pytest
+
+from visuotactile.errors import InputError
+from visuotactile.models.inputs import in_channels, make_input
+
+
+def _grids():
+    depth = np.zeros((40, 40, 40), bool)
+    touch = np.zeros((40, 40, 40), bool)
+    depth[10, 11, 12] = True
+    touch[30, 31, 32] = True
+    touch[10, 11, 12] = True  # a touch where the camera also saw the surface
+    return depth, touch
+
+
+def test_merged_is_the_union_of_the_grids_in_use():
+    depth, touch = _grids()
+    x = make_input(depth, touch, "depth+tactile", "merged")
+    assert x.shape == (1, 40, 40, 40) and x.dtype == np.float32
+    assert x.sum() == 2 and x[0, 10, 11, 12] == 1 and x[0, 30, 31, 32] == 1
+    assert make_input(depth, touch, "depth", "merged").sum() == 1
+    t = make_input(None, touch, "tactile", "merged")
+    assert t.sum() == 2 and t[0, 30, 31, 32] == 1
+
+
+def test_separate_keeps_depth_then_touch_and_zeroes_the_unused_one():
+    depth, touch = _grids()
+    x = make_input(depth, touch, "depth+tactile", "separate")
+    assert x.shape == (2, 40, 40, 40)
+    np.testing.assert_array_equal(x[0], depth)
+    np.testing.assert_array_equal(x[1], touch)
+    d = make_input(depth, None, "depth", "separate")
+    np.testing.assert_array_equal(d[0], depth)
+    assert d[1].sum() == 0
+    assert in_channels("merged") == 1 and in_channels("separate") == 2
+
+
+def test_bad_inputs_are_refused():
+    depth, touch = _grids()
+    with pytest.raises(InputError, match="shape"):
+        make_input(depth[:20], touch, "depth+tactile")
+    with pytest.raises(InputError, match="needs a tactile"):
+        make_input(depth, None, "depth+tactile")
+    with pytest.raises(InputError, match="input mode"):
+        make_input(depth, touch, "touch")
+    with pytest.raises(InputError, match="channel layout"):
+        make_input(depth, touch, "depth", "stacked")

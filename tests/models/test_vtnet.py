@@ -1,0 +1,67 @@
+"""The project's own network: shapes, budget, global context, the sub-voxel output."""
+import numpy as np
+import pytest
+import torch
+
+from visuotactile.errors import InputError
+from visuotactile.models import DEFAULT_ARCH, build_model
+from visuotactile.models.vtnet import VTNet, _shuffle_up
+
+
+def test_default_architecture_is_vtnet_within_its_parameter_budget():
+    assert DEFAULT_ARCH == "vtnet"
+    full = build_model("vtnet", 1)
+    n = full.num_parameters()
+    assert 1e5 < n <= 10e6
+    half = build_model("vtnet", 1, width=0.5)
+    # convolution weights scale with width squared
+    assert 0.2 * n < half.num_parameters() < 0.35 * n
+
+
+@pytest.mark.parametrize("in_ch", [1, 2])
+def test_output_shape(in_ch):
+    net = build_model("vtnet", in_ch, width=0.25)
+    assert net(torch.zeros(3, in_ch, 40, 40, 40)).shape == (3, 40, 40, 40)
+    p = net.predict_proba(np.zeros((2, in_ch, 40, 40, 40), np.float32))
+    assert p.shape == (2, 40, 40, 40) and p.dtype == np.float32
+    assert 0 < p.min() and p.max() < 1
+
+
+def test_shuffle_channel_4i_2j_k_is_child_ijk():
+    h = torch.arange(8.0).view(1, 8, 1, 1, 1).repeat(1, 1, 2, 2, 2)
+    h[:, :, 1, 0, 1] += 100  # the cell (1, 0, 1)
+    y = _shuffle_up(h)[0]
+    assert y.shape == (4, 4, 4)
+    for i in range(2):
+        for j in range(2):
+            for k in range(2):
+                assert y[i, j, k] == 4 * i + 2 * j + k
+                assert y[2 + i, j, 2 + k] == 100 + 4 * i + 2 * j + k
+
+
+def test_a_touch_far_away_changes_the_completion_only_through_global_context():
+    # A voxel at one corner must be able to change the logit at the opposite corner: the
+    # attention at 5^3 provides that; the convolutions alone reach only a few cells.
+    x = torch.zeros(1, 1, 40, 40, 40)
+    x[0, 0, 15:25, 15:25, 12] = 1
+    x2 = x.clone()
+    x2[0, 0, 1, 1, 1] = 1
+    for layers, reaches in ((2, True), (0, False)):
+        torch.manual_seed(0)
+        net = VTNet(1, width=0.25, layers=layers).eval()
+        with torch.no_grad():
+            d = (net(x2) - net(x)).abs()[0]
+        assert d[1, 1, 1] > 0
+        assert (d[36:, 36:, 36:].max() > 1e-6) == reaches
+
+
+def test_bad_hyper_parameters_are_refused():
+    with pytest.raises(InputError, match="hyper-parameters"):
+        build_model("vtnet", 1, depth=3)
+    with pytest.raises(InputError, match="unknown architecture"):
+        build_model("resnet", 1)
+    with pytest.raises(InputError, match="in_channels"):
+        build_model("vtnet", 3)
+    net = build_model("vtnet", 1, width=0.25)
+    with pytest.raises(InputError, match="shape"):
+        net.predict_proba(np.zeros((1, 2, 40, 40, 40), np.float32))

@@ -1,0 +1,210 @@
+"""Training: it learns, resumes exactly, runs data-parallel, and its CLI keeps the contract."""
+import csv
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from torch.utils.data import Dataset, TensorDataset
+
+from visuotactile.cli import main as cli_main
+from visuotactile.errors import InputError
+from visuotactile.grid import pack
+from visuotactile.models import build_model, load_model, make_input
+from visuotactile.train import run_paths, train
+
+SMALL = {"width": 0.25}  # a fast VTNet for tests
+
+
+def box_views(n, seed):
+    """Solid boxes seen from the camera (-z side) and touched from behind (Algorithm 1-like)."""
+    rng = np.random.default_rng(seed)
+    depth = np.zeros((n, 40, 40, 40), bool)
+    touch = np.zeros_like(depth)
+    truth = np.zeros_like(depth)
+    for i in range(n):
+        lo = rng.integers(8, 16, 3)
+        hi = lo + rng.integers(6, 18, 3)
+        truth[i, lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]] = True
+        depth[i, lo[0]:hi[0], lo[1]:hi[1], lo[2]] = True  # the visible front face
+        xs, ys = rng.integers(lo[0], hi[0], 5), rng.integers(lo[1], hi[1], 5)
+        touch[i, xs, ys, hi[2] - 1] = True  # contacts on the hidden back face
+    return depth, touch, truth
+
+
+def box_dataset(n, seed, inputs="depth+tactile", channels="merged"):
+    depth, touch, truth = box_views(n, seed)
+    x = np.stack([make_input(d, t, inputs, channels) for d, t in zip(depth, touch)])
+    return TensorDataset(torch.from_numpy(x), torch.from_numpy(truth.astype(np.float32)))
+
+
+@pytest.fixture(scope="module")
+def splits():
+    return {"train": box_dataset(24, 0), "holdout_view": box_dataset(8, 1),
+            "holdout_mesh": box_dataset(8, 2)}
+
+
+def read_log(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def mean_bce(net, ds):
+    x, y = ds.tensors
+    with torch.no_grad():
+        p = torch.from_numpy(net.predict_proba(x.numpy())).clamp(1e-7, 1 - 1e-7)
+    return float(-(y * p.log() + (1 - y) * (1 - p).log()).mean())
+
+
+def test_a_few_steps_lower_the_loss(splits, tmp_path):
+    torch.manual_seed(0)
+    before = mean_bce(build_model("vtnet", 1, **SMALL), splits["train"])
+    res = train(splits, tmp_path / "m.pt", hparams=SMALL, steps=30, batch_size=8, lr=1e-3,
+                eval_every=10, eval_batches=1, seed=0, threads=1)
+    after = mean_bce(res.model, splits["train"])
+    assert after < 0.7 * before
+    rows = read_log(res.log)
+    assert [r["step"] for r in rows if r["split"] == "holdout_mesh"] == ["10", "20", "30"]
+    assert {r["split"] for r in rows} == {"train_batches", "train", "holdout_view", "holdout_mesh"}
+    assert list(rows[0]) == ["step", "split", "loss", "jaccard", "wall_s", "lr"]
+    # the best holdout-mesh Jaccard is what was kept at --out
+    hm = {int(r["step"]): float(r["jaccard"]) for r in rows if r["split"] == "holdout_mesh"}
+    best = load_model(res.out)
+    assert best.checkpoint_meta["step"] == res.best_step == max(hm, key=hm.get)
+    assert best.checkpoint_meta["holdout"] == "holdout_mesh"
+    assert (best.arch, best.input_mode, best.channels) == ("vtnet", "depth+tactile", "merged")
+
+
+class Interrupting(Dataset):
+    """A dataset that raises KeyboardInterrupt (Ctrl-C) at its n-th item access."""
+
+    def __init__(self, ds, at):
+        self.ds, self.at, self.count = ds, at, 0
+
+    def __len__(self):
+        return len(self.ds)
+
+    def __getitem__(self, i):
+        self.count += 1
+        if self.count == self.at:
+            raise KeyboardInterrupt
+        return self.ds[i]
+
+
+def test_resume_continues_the_step_count_and_the_log(splits, tmp_path):
+    kw = dict(hparams=SMALL, batch_size=4, lr=1e-3, eval_every=2, eval_batches=1, seed=3,
+              threads=1)
+    straight = train(splits, tmp_path / "a" / "m.pt", steps=6, **kw)
+
+    out = tmp_path / "b" / "m.pt"
+    broken = dict(splits, train=Interrupting(splits["train"], at=4 * 4 + 2))  # during step 5
+    with pytest.raises(KeyboardInterrupt):
+        train(broken, out, steps=6, **kw)
+    _, last, log = run_paths(out)
+    assert torch.load(last, weights_only=True)["training"]["step"] == 4
+    assert max(int(r["step"]) for r in read_log(log)) == 4
+
+    resumed = train(splits, out, steps=6, **kw)
+    assert resumed.step == 6
+    steps = [(r["step"], r["split"]) for r in read_log(log)]
+    assert steps == [(r["step"], r["split"]) for r in read_log(straight.log)]
+    assert len(steps) == len(set(steps)) == 3 * 4
+    walls = [float(r["wall_s"]) for r in read_log(log)]
+    assert walls == sorted(walls)
+    for a, b in zip(straight.model.state_dict().values(), resumed.model.state_dict().values()):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+
+    # --steps may grow; anything else that changes the run is refused
+    assert train(splits, out, steps=8, **kw).step == 8
+    with pytest.raises(InputError, match="another configuration"):
+        train(splits, out, steps=10, **dict(kw, lr=1e-4))
+
+
+def test_bad_settings_are_refused(splits, tmp_path):
+    with pytest.raises(InputError, match="unknown architecture"):
+        train(splits, tmp_path / "m.pt", arch="unet9", steps=1)
+    with pytest.raises(InputError, match="channel"):
+        train(splits, tmp_path / "m.pt", channels="separate", hparams=SMALL, steps=1, batch_size=2)
+    with pytest.raises(InputError, match="no training views"):
+        train({"holdout_view": splits["holdout_view"]}, tmp_path / "m.pt", steps=1)
+    with pytest.raises(InputError, match="does not exist"):
+        train(tmp_path / "none.h5", tmp_path / "m.pt", steps=1)
+
+
+DDP_SCRIPT = textwrap.dedent("""
+    import os, sys, torch
+    sys.path.insert(0, {tests!r})
+    from test_train import box_dataset, SMALL
+    from visuotactile.train import train
+    out = {out!r}
+    sets = {{"train": box_dataset(16, 0), "holdout_mesh": box_dataset(4, 2)}}
+    res = train(sets, out + "/m.pt", hparams=SMALL, steps=3, batch_size=8, lr=1e-3,
+                eval_every=2, eval_batches=1, seed=0, threads=1)
+    rank = os.environ["RANK"]
+    torch.save({{k: v for k, v in res.model.named_parameters()}}, out + f"/rank{{rank}}.pt")
+""")
+
+
+def test_ddp_two_cpu_processes_keep_identical_replicas(tmp_path):
+    script = tmp_path / "ddp.py"
+    script.write_text(DDP_SCRIPT.format(tests=str(Path(__file__).parent), out=str(tmp_path)))
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    proc = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--standalone",
+                           "--nproc_per_node", "2", str(script)], env=env, capture_output=True,
+                          text=True, timeout=240)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    r0 = torch.load(tmp_path / "rank0.pt")
+    r1 = torch.load(tmp_path / "rank1.pt")
+    init = dict(build_model("vtnet", 1, **SMALL).named_parameters())
+    moved = 0
+    for name in r0:
+        torch.testing.assert_close(r0[name], r1[name], rtol=0, atol=0)
+        moved += not torch.equal(r0[name], init[name])
+    assert moved > len(r0) // 2  # they trained, in step
+    rows = read_log(tmp_path / "m.log.csv")  # written once, by rank 0
+    assert [(r["step"], r["split"]) for r in rows] == [
+        ("2", "train_batches"), ("2", "train"), ("2", "holdout_mesh"),
+        ("3", "train_batches"), ("3", "train"), ("3", "holdout_mesh")]
+
+
+def write_triplet_file(path, n_per_split=(12, 4, 4)):
+    """A minimal triplet file in the dataset format (visuotactile.dataset.format)."""
+    h5py = pytest.importorskip("h5py")
+    depth, touch, truth, split = [], [], [], []
+    for code, n in enumerate(n_per_split):
+        d, t, g = box_views(n, 10 + code)
+        depth += [pack(a) for a in d]
+        touch += [pack(a) for a in t]
+        truth += [pack(a) for a in g]
+        split += [code] * n
+    with h5py.File(path, "w") as f:
+        f.attrs["format_version"] = 1
+        f.attrs["config"] = json.dumps({"touches": 5, "grid": {"dim": 40, "anchor": [20, 20, 18],
+                                                                "fill": 0.8}})
+        v = f.create_group("views")
+        for name, arr in (("depth", depth), ("tactile", touch), ("truth", truth)):
+            v[name] = np.stack(arr)
+        v["split"] = np.asarray(split, np.uint8)
+        v["mesh_index"] = np.arange(len(split), dtype=np.int32)
+
+
+def test_cli_trains_from_a_triplet_file(tmp_path, capsys):
+    pytest.importorskip("visuotactile.dataset.torch_dataset")
+    data = tmp_path / "d.h5"
+    write_triplet_file(data)
+    out = tmp_path / "depth.pt"
+    rc = cli_main(["train", "--data", str(data), "--inputs", "depth", "--channels", "separate",
+                   "--out", str(out), "--width", "0.25", "--steps", "4", "--batch-size", "4",
+                   "--eval-every", "2", "--threads", "1"])
+    assert rc == 0
+    assert "best weights" in capsys.readouterr().out
+    net = load_model(out)
+    assert (net.input_mode, net.channels, net.in_channels) == ("depth", "separate", 2)
+    assert len(read_log(run_paths(out)[2])) == 2 * 4
+    rc = cli_main(["train", "--data", str(tmp_path / "nothing.h5"), "--out", str(out)])
+    assert rc == 2 and "does not exist" in capsys.readouterr().err
