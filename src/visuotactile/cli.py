@@ -63,6 +63,10 @@ def build_parser() -> argparse.ArgumentParser:
     i = dsub.add_parser("info", help="counts per split, occupancy statistics, build configuration")
     i.add_argument("file")
     i.set_defaults(func=_dispatch("dataset.info"))
+    mg = dsub.add_parser("merge", help="concatenate triplet files (each keeps its splits)")
+    mg.add_argument("inputs", nargs="+", help="two or more FILE.h5")
+    mg.add_argument("--out", required=True, help="merged FILE.h5")
+    mg.set_defaults(func=_dispatch("dataset.merge"))
 
     # ---------------------------------------------------------------- train
     p = sub.add_parser("train", help="train a completion network")
@@ -115,6 +119,13 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--methods", default="cnn,depth-cnn,partial,convex-hull,gpis")
     g.add_argument("--out", required=True, help="GRASPS.json")
+    g.add_argument("--grasps", type=int, default=5,
+                   help="best-ranked grasps executed per completion (default 5)")
+    g.add_argument("--directions", type=int, default=24,
+                   help="approach directions sampled per completion, times 4 spreads and 2 rolls "
+                        "(default 24)")
+    g.add_argument("--no-lift", action="store_true",
+                   help="skip the MuJoCo lift test (Table V's lift success)")
     g.set_defaults(func=_dispatch("grasping.evaluate"))
 
     return parser

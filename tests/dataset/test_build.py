@@ -145,3 +145,23 @@ def test_cli_refuses_bad_input(tmp_path, capsys):
     notes.write_text("hello")
     assert main(["dataset", "info", str(notes)]) == 2
     assert "not" in capsys.readouterr().err
+
+
+def test_merge_keeps_each_sources_splits(mesh_dir, tmp_path):
+    a, b = tmp_path / "a.h5", tmp_path / "b.h5"
+    build_dataset(mesh_specs(meshes=str(mesh_dir)), a, _config(), workers=1)
+    build_dataset(mesh_specs(procedural=3), b,
+                  BuildConfig(source="p", views_per_mesh=3, holdout_meshes=0.0), workers=1)
+    out = tmp_path / "ab.h5"
+    assert main(["dataset", "merge", str(a), str(b), "--out", str(out)]) == 0
+    ia, ib, iab = dataset_info(a), dataset_info(b), dataset_info(out)
+    assert iab["n_views"] == ia["n_views"] + ib["n_views"]
+    for split in ("train", "holdout_view", "holdout_mesh"):
+        assert (iab["splits"][split]["n_views"]
+                == ia["splits"][split]["n_views"] + ib["splits"][split]["n_views"])
+    with h5py.File(out, "r") as f, h5py.File(b, "r") as fb:
+        n_a = len(h5py.File(a, "r")["meshes/name"])
+        np.testing.assert_array_equal(f["views/mesh_index"][-len(fb["views/split"]):],
+                                      fb["views/mesh_index"][:] + n_a)
+    assert len(TripletDataset(out, "train")) == ia["splits"]["train"]["n_views"] + ib["splits"]["train"]["n_views"]
+    assert main(["dataset", "merge", str(a), str(a), "--out", str(tmp_path / "aa.h5")]) == 2

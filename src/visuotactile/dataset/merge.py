@@ -1,0 +1,98 @@
+"""``visuotactile dataset merge``: one triplet file from several.
+
+Training on real scans plus procedural objects (or any mix of sources) needs their views in
+one file; each source keeps its own splits, so a mesh held out in its own build stays held
+out.  The merged file records every source's configuration.
+"""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..errors import InputError
+from .format import FORMAT_VERSION, open_dataset, read_config
+
+__all__ = ["merge_datasets", "run_cli"]
+
+VIEW_FIELDS = ("depth", "tactile", "truth", "touch_points", "split", "view_index", "rpy",
+               "object_to_camera", "grid_center", "voxel_size", "mesh_index")
+MESH_FIELDS = ("name", "status", "split", "n_views", "n_rendered")
+
+
+def merge_datasets(inputs, out) -> dict:
+    """Concatenate triplet files.
+
+    Parameters
+    ----------
+    inputs : list of path
+        Two or more files of the same format version and touch count.
+    out : path
+        The merged file (written atomically).
+
+    Returns
+    -------
+    dict
+        ``n_views`` and ``n_meshes`` of the merged file.
+    """
+    import h5py
+
+    if len(inputs) < 2:
+        raise InputError("merge needs at least two input files")
+    out = Path(out)
+    if any(Path(p).resolve() == out.resolve() for p in inputs):
+        raise InputError(f"output {out} is also an input; choose another name")
+    views = {k: [] for k in VIEW_FIELDS}
+    meshes = {k: [] for k in MESH_FIELDS}
+    configs, offset = [], 0
+    for p in inputs:
+        with open_dataset(p) as f:
+            configs.append(read_config(f))
+            camera = f.attrs["camera"]
+            for k in VIEW_FIELDS:
+                arr = f[f"views/{k}"][()]
+                views[k].append(arr + offset if k == "mesh_index" else arr)
+            for k in MESH_FIELDS:
+                meshes[k].append(f[f"meshes/{k}"][()])
+            offset += len(f["meshes/name"])
+    touches = {c.get("touches") for c in configs}
+    if len(touches) != 1:
+        raise InputError(f"inputs were built with different touch counts {sorted(touches)}; "
+                         "merge files built with the same --touches")
+    names = np.concatenate(meshes["name"])
+    if len(set(names.tolist())) != len(names):
+        raise InputError("inputs share mesh names; merge files built from different meshes")
+    config = {"merged": [str(p) for p in inputs], "sources": configs, "touches": touches.pop()}
+    tmp = out.with_name(f".{out.name}.tmp")
+    with h5py.File(tmp, "w", track_order=True) as f:
+        f.attrs["format_version"] = FORMAT_VERSION
+        f.attrs["config"] = json.dumps(config, sort_keys=True)
+        f.attrs["camera"] = camera
+        f.attrs["package_version"] = __version__
+        g = f.create_group("views")
+        for k in VIEW_FIELDS:
+            arr = np.concatenate(views[k])
+            if k in ("depth", "tactile", "truth") and len(arr):
+                g.create_dataset(k, data=arr, chunks=(min(64, len(arr)), arr.shape[1]),
+                                 compression="lzf")
+            else:
+                g.create_dataset(k, data=arr)
+        m = f.create_group("meshes")
+        for k in MESH_FIELDS:
+            arr = np.concatenate(meshes[k])
+            if k in ("name", "status"):
+                m.create_dataset(k, data=arr.astype(object), dtype=h5py.string_dtype())
+            else:
+                m.create_dataset(k, data=arr)
+        n_views = len(f["views/split"])
+    os.replace(tmp, out)
+    return {"n_views": int(n_views), "n_meshes": int(len(names))}
+
+
+def run_cli(args) -> int:
+    s = merge_datasets(args.inputs, args.out)
+    print(f"wrote {args.out}: {s['n_views']} views of {s['n_meshes']} meshes")
+    return 0

@@ -1,0 +1,61 @@
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from visuotactile.cli import main
+from visuotactile.experiments.evaluate import evaluate_objects, simulate_views
+
+
+def test_simulated_views_pass_the_papers_filter():
+    box = trimesh.creation.box((0.06, 0.1, 0.04))
+    views = simulate_views("box", box, 3, seed=1)
+    assert len(views) == 3
+    for v in views:
+        occ = v.grid.voxelize(v.observation.depth)
+        assert occ.sum() >= 100 and (occ & v.truth).sum() >= 0.8 * occ.sum()
+        assert len(v.observation.tactile) > 0
+    again = simulate_views("box", box, 3, seed=1)
+    np.testing.assert_array_equal(views[0].observation.tactile, again[0].observation.tactile)
+
+
+def test_convex_hull_of_a_box_scores_near_perfect_and_partial_does_not():
+    box = trimesh.creation.box((0.06, 0.1, 0.04))
+    r = evaluate_objects([("box", box)], views=2, seed=0, methods=["partial", "convex-hull"])
+    hull, partial = r["methods"]["convex-hull"], r["methods"]["partial"]
+    assert hull["n"] == partial["n"] == 2
+    # Touches on the back plus the front view: the hull of a box is nearly the box.
+    assert hull["jaccard_80"] > 0.75 and hull["hausdorff_mm"] < 4.0
+    # A surface-only completion has almost no volume (paper Table I: 0.01).
+    assert partial["jaccard_80"] < 0.3
+    assert set(c["method"] for c in r["cases"]) == {"partial", "convex-hull"}
+
+
+def test_evaluate_cli_writes_json_table_and_figures(tmp_path, capsys):
+    d = tmp_path / "meshes"
+    d.mkdir()
+    trimesh.creation.icosphere(3, radius=0.04).export(d / "ball.stl")
+    out = tmp_path / "res" / "r.json"
+    rc = main(["evaluate", "--meshes", str(d), "--views", "1", "--methods", "partial,convex-hull",
+               "--out", str(out)])
+    assert rc == 0
+    res = json.loads(out.read_text())
+    assert set(res["methods"]) == {"partial", "convex-hull"}
+    for k in ("n", "jaccard_40", "jaccard_80", "hausdorff_mm", "chamfer_mm", "time_s_median"):
+        assert k in res["methods"]["convex-hull"]
+    assert res["cases"][0]["mesh"] == "ball"
+    assert (tmp_path / "res" / "r.md").read_text().count("|") > 10
+    assert (tmp_path / "res" / "r_jaccard.png").stat().st_size > 1000
+    assert (tmp_path / "res" / "r_completions.png").stat().st_size > 1000
+    assert "Table I" in capsys.readouterr().out
+
+
+def test_evaluate_cli_rejects_unknown_method(tmp_path, capsys):
+    d = tmp_path / "m"
+    d.mkdir()
+    trimesh.creation.icosphere(2, radius=0.04).export(d / "ball.stl")
+    assert main(["evaluate", "--meshes", str(d), "--methods", "nope", "--out",
+                 str(tmp_path / "r.json")]) == 2
+    assert "unknown" in capsys.readouterr().err
+    assert not (tmp_path / "r.json").exists()
