@@ -1,1 +1,33 @@
-"""grasping"""
+"""Grasp planning and execution with a simulated Barrett hand (GraspIt!'s procedure, rebuilt).
+
+Watkins-Valls et al. 2019 plan Barrett-hand grasps on each completed mesh with GraspIt!,
+execute them on the true mesh, and lift the object with the real hand.  The stages, one
+module each:
+
+* :mod:`.hand` - the BH8-280: joints, limits, forward kinematics, collision primitives;
+* :mod:`.collision` - python-fcl queries and contacts against an object, built once;
+* :mod:`.autograsp` - approach to contact and autoGrasp (with breakaway);
+* :mod:`.quality` - the epsilon and volume wrench-space metrics;
+* :mod:`.planner` - sampled approaches, ranked by GraspIt!'s energy;
+* :mod:`.execution` - the paper's execution protocol and its pose and joint errors;
+* :mod:`.lift` - a MuJoCo lift test on a CoACD decomposition (physics imported lazily);
+* :mod:`.evaluate` - ``visuotactile grasp evaluate`` (Tables III, IV and V).
+
+>>> import trimesh
+>>> from visuotactile.grasping import plan_grasps
+>>> ball = trimesh.creation.icosphere(3, radius=0.04)
+>>> best = plan_grasps(ball, n_directions=2)[0]
+>>> bool(best.epsilon > 0)
+True
+"""
+from .autograsp import approach_to_contact, auto_grasp
+from .collision import CONTACT_THRESHOLD, Contacts, ObjectCollider
+from .execution import Execution, execute_grasp, grasp_errors
+from .hand import JOINT_NAMES, LINK_NAMES, BarrettHand, HandConfig, palm_pose_from_approach
+from .planner import Grasp, fibonacci_sphere, plan_grasps
+from .quality import GraspQuality, grasp_quality
+
+__all__ = ["BarrettHand", "HandConfig", "JOINT_NAMES", "LINK_NAMES", "palm_pose_from_approach",
+           "ObjectCollider", "Contacts", "CONTACT_THRESHOLD", "approach_to_contact", "auto_grasp",
+           "GraspQuality", "grasp_quality", "Grasp", "plan_grasps", "fibonacci_sphere",
+           "Execution", "execute_grasp", "grasp_errors"]

@@ -68,7 +68,8 @@ def approach_to_contact(collider: ObjectCollider, pose, config: HandConfig,
     """
     pose = _check_pose(pose)
     if not (np.isfinite(max_distance) and max_distance >= 0):
-        raise InputError(f"max_distance must be a non-negative number of metres; got {max_distance}")
+        raise InputError(f"max_distance must be a non-negative number of metres; "
+                         f"got {max_distance}")
     local = collider.hand.link_poses(config)
     start = pose @ local
     axis = pose[:3, 2].copy()
@@ -156,13 +157,20 @@ def auto_grasp(collider: ObjectCollider, pose, config: HandConfig, target: HandC
 
     reach_p, reach_d = hand.proximal_reach(), hand.distal_reach()
     tol = 0.5 * collider.threshold
-    r_links = np.array([hand.proximal_radius, hand.distal_radius - 0.0])
+    r_links = np.array([hand.proximal_radius, hand.distal_radius])
     cap_half = np.array([0.5 * hand.proximal_link, 0.5 * (hand.distal_link - hand.distal_radius)])
     pairs = _finger_pairs(hand, spread)
+    bases = [hand.finger_base(f, spread) for f in range(3)]
+    joints0 = np.array([b[0] for b in bases])
+    outward = np.array([b[1] for b in bases])
 
     def joints_at(tau: float):
-        pp = np.where(p_on, np.minimum(p + tau * vp, p_end), p)
-        dd = np.where(d_on, np.minimum(d + tau * vd, d_end), d)
+        # a proximal joint stops at its end within the step; a coupled distal joint stops
+        # with it, so the coupling holds exactly at the limit
+        tau_p = np.where(p_on, np.minimum(tau, (p_end - p) / np.where(p_on, vp, 1.0)), 0.0)
+        tau_d = np.where(p_on & distal_follows, tau_p, tau)
+        pp = np.where(p_on, np.minimum(p + tau_p * vp, p_end), p)
+        dd = np.where(d_on, np.minimum(d + tau_d * vd, d_end), d)
         return pp, dd
 
     def colliding(tau: float):
@@ -182,14 +190,16 @@ def auto_grasp(collider: ObjectCollider, pose, config: HandConfig, target: HandC
                 segments[f, :, 0] = centre - cap_half[:, None] * axis
                 segments[f, :, 1] = centre + cap_half[:, None] * axis
         if pairs:
-            hits |= _finger_contacts(segments, r_links, pairs, p_on | d_on)
+            hits |= _finger_contacts(segments, r_links, pairs, p_on | d_on, joints0, outward)
         return hits
 
     for _ in range(100000):          # a safety net: every pass advances or stops a joint
         moving = p_on | d_on
         if not moving.any():
             break
-        travel = float(np.max(np.where(p_on, vp, 0.0) * reach_p + np.where(d_on, vd, 0.0) * reach_d))
+        # the farthest any finger point moves in one full step bounds the bisection
+        travel = float(np.max(np.where(p_on, vp, 0.0) * reach_p
+                              + np.where(d_on, vd, 0.0) * reach_d))
         hits = colliding(1.0)
         if not hits:
             p, d = joints_at(1.0)
@@ -216,28 +226,56 @@ def auto_grasp(collider: ObjectCollider, pose, config: HandConfig, target: HandC
 
 
 def _finger_pairs(hand, spread: float):
-    """Finger pairs whose links can ever meet at this spread.
+    """Finger pairs whose links can meet at this spread, with where they can meet.
 
-    Fingers flex in vertical planes; two parallel planes further apart than the two
-    capsules' radii never meet (fingers 1 and 2 pass either side of finger 3 at spread 0).
+    Fingers flex in vertical planes.  Two parallel planes further apart than two capsule
+    radii never meet (fingers 1 and 2 pass either side of finger 3 at spread 0); two
+    crossing planes meet only near their common vertical line, so a pair's capsules can
+    touch only while both fingers reach into a band around it.
+
+    Returns
+    -------
+    list of (i, j, bands)
+        ``bands[k]`` = (centre, half width) of the band along finger ``(i, j)[k]``'s outward
+        direction, measured from its proximal joint.
     """
     out = []
-    r = hand.proximal_radius + hand.proximal_radius
+    z = np.array([0.0, 0.0, 1.0])
+    r = 2.0 * max(hand.proximal_radius, hand.distal_radius)
     for i, j in ((0, 1), (0, 2), (1, 2)):
         pi_, ui = hand.finger_base(i, spread)
         pj, uj = hand.finger_base(j, spread)
-        ni = np.cross(ui, [0.0, 0.0, 1.0])
-        if np.linalg.norm(np.cross(ni, np.cross(uj, [0.0, 0.0, 1.0]))) < 1e-9:
+        ni, nj = np.cross(ui, z), np.cross(uj, z)
+        sin = abs(float(ui @ nj))
+        if sin < 1e-9:
             if abs(float(ni @ (pj - pi_))) > r:
                 continue
-        out.append((i, j))
+            out.append((i, j, None))          # coplanar fingers: no band to test
+            continue
+        # where each finger's outward line crosses the other finger's plane
+        ti = float((pj - pi_) @ nj) / float(ui @ nj)
+        tj = float((pi_ - pj) @ ni) / float(uj @ ni)
+        # a point within r/2 of both planes lies within r / sin of the crossing line
+        half = r / sin + r
+        out.append((i, j, ((ti, half), (tj, half))))
     return out
 
 
-def _finger_contacts(segments: np.ndarray, radii: np.ndarray, pairs, moving: np.ndarray) -> set:
+def _finger_contacts(segments: np.ndarray, radii: np.ndarray, pairs, moving: np.ndarray,
+                     bases: np.ndarray, outward: np.ndarray) -> set:
     """Links of moving fingers whose capsules overlap another finger's capsules."""
-    rows = [(i, a, j, b) for i, j in pairs if moving[i] or moving[j]
-            for a in (0, 1) for b in (0, 1)]
+    # extent of each finger along its own outward direction, from its proximal joint
+    along = np.einsum("fabk,fk->fab", segments - bases[:, None, None, :], outward)
+    lo, hi = along.min(axis=(1, 2)), along.max(axis=(1, 2))
+    rows = []
+    for i, j, bands in pairs:
+        if not (moving[i] or moving[j]):
+            continue
+        if bands is not None:
+            (ci, wi), (cj, wj) = bands
+            if hi[i] < ci - wi or lo[i] > ci + wi or hi[j] < cj - wj or lo[j] > cj + wj:
+                continue
+        rows.extend((i, a, j, b) for a in (0, 1) for b in (0, 1))
     if not rows:
         return set()
     idx = np.array(rows)

@@ -8,9 +8,10 @@ transforms change between queries, which keeps one query near 10 microseconds.
 
 A link is *in contact* when it lies within the contact threshold (0.2 mm, GraspIt!'s
 value) of the object; contacts are found by colliding copies of the primitives grown by the
-threshold, and each contact's normal is the normal of the object triangle it lies on,
-oriented out of the object (towards the hand), because fcl's own contact normals between a
-primitive and a triangle soup are not reliable for that purpose.
+threshold.  Each contact's normal is the link's surface normal there (reversed, so it points
+out of the object): for a convex link touching a surface that is the common normal, it stays
+right at the object's edges and corners and on scans with flipped or missing triangles, and
+fcl's own contact normals between a primitive and a triangle soup are not reliable.
 """
 from __future__ import annotations
 
@@ -28,10 +29,14 @@ __all__ = ["CONTACT_THRESHOLD", "Contacts", "ObjectCollider", "segment_distances
 #: distance below which a link touches the object (GraspIt!'s contact threshold), metres
 CONTACT_THRESHOLD = 2e-4
 
-#: contact points of one link within one cell of this size are merged into one point
-#: contact (metres): a patch of touching triangles is one contact, as in GraspIt!, and the
-#: wrench hull stays small enough for QHull to be quick
-_MERGE_CELL = 0.01
+#: contact points of one link closer than this stand for one point contact (metres): a patch
+#: of touching triangles is one contact, as in GraspIt!, and the wrench hull stays small
+#: enough for QHull to be quick.  (The grown primitive cuts a patch a few millimetres wide
+#: even from a curved surface it merely touches: 2 sqrt(2 R t) for radius R, depth t.)
+_MIN_SEPARATION = 0.01
+#: most point contacts kept per link: the corners of a box's flat patch, the two ends of a
+#: capsule's line of contact
+_PATCH_POINTS = {"box": 4, "capsule": 2}
 
 
 @dataclass(frozen=True)
@@ -114,7 +119,6 @@ class ObjectCollider:
         bvh.addSubModel(vertices, faces)
         bvh.endModel()
         self._object = fcl.CollisionObject(bvh, fcl.Transform())
-        self._face_normals = np.asarray(self.mesh.face_normals)
         lo, hi = self.mesh.bounds
         #: centre and radius of a sphere enclosing the object (broad phase)
         self.center = 0.5 * (lo + hi)
@@ -182,7 +186,8 @@ class ObjectCollider:
         Returns
         -------
         Contacts
-            Contacts of one link within a 1 cm cell are merged into one.
+            A link's patch of contact is represented by its centroid if it is smaller
+            than 1 cm, otherwise by up to 4 (box) or 2 (capsule) extreme points.
         """
         links = range(len(self._grown)) if links is None else links
         shapes = self.hand.link_shapes(inflate=self.threshold)
@@ -199,49 +204,59 @@ class ObjectCollider:
             if fcl.collide(obj, self._object, self._contact_request, result) == 0:
                 continue
             p = np.array([c.pos for c in result.contacts])
-            # fcl reports the triangle index in whichever of b1, b2 belongs to the mesh
-            tri = np.array([c.b1 if c.b1 >= 0 else c.b2 for c in result.contacts])
-            n = self._face_normals[tri]
-            # orient each normal out of the object, i.e. towards the link's core
-            core = _link_core_points(shapes[i], pose, p)
-            flip = np.einsum("ij,ij->i", n, core - p) < 0
-            n = np.where(flip[:, None], -n, n)
-            p, n = _merge(p, n)
+            p = _patch_corners(p, _PATCH_POINTS[shapes[i].kind])
             pts.append(p)
-            nrm.append(n)
+            nrm.append(-_link_normals(shapes[i], pose, p))
             idx.append(np.full(len(p), i))
         if not pts:
             return Contacts.empty()
         return Contacts(np.vstack(pts), np.vstack(nrm), np.concatenate(idx))
 
 
-def _link_core_points(shape, pose: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """For each point, the nearest point of the link's core (capsule axis or box centre)."""
-    centre = pose[:3, 3]
+def _link_normals(shape, pose: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Outward unit normals of a link's surface at (or next to) ``points``.
+
+    Where a convex link touches an object, the link's normal is the contact normal, also at
+    an object's edge or corner, where the triangles' normals are no guide.
+    """
+    centre, R = pose[:3, 3], pose[:3, :3]
+    local = (points - centre) @ R
     if shape.kind == "box":
-        return np.broadcast_to(centre, points.shape)
-    axis = pose[:3, 2]
-    half = 0.5 * shape.size[1]
-    t = np.clip((points - centre) @ axis, -half, half)
-    return centre + t[:, None] * axis
+        half = 0.5 * np.asarray(shape.size)
+        # the face the point is nearest to, relative to the box's half extents
+        k = np.argmax(np.abs(local) / half, axis=1)
+        n_local = np.zeros_like(local)
+        n_local[np.arange(len(local)), k] = np.sign(local[np.arange(len(local)), k])
+    else:
+        half = 0.5 * shape.size[1]
+        axis_point = np.zeros_like(local)
+        axis_point[:, 2] = np.clip(local[:, 2], -half, half)
+        n_local = local - axis_point
+    n = n_local @ R.T
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
 
 
-def _merge(points: np.ndarray, normals: np.ndarray):
-    """Average the contacts falling in the same cell (one point contact per patch)."""
-    cells = np.floor(points / _MERGE_CELL).astype(np.int64)
-    _, inverse = np.unique(cells, axis=0, return_inverse=True)
-    inverse = inverse.reshape(-1)
-    k = inverse.max() + 1
-    counts = np.bincount(inverse, minlength=k)[:, None]
-    p = np.zeros((k, 3))
-    n = np.zeros((k, 3))
-    np.add.at(p, inverse, points)
-    np.add.at(n, inverse, normals)
-    p /= counts
-    norm = np.linalg.norm(n, axis=1, keepdims=True)
-    # opposite normals cancel only on a two-sided sheet; keep any valid one then
-    n = np.where(norm > 1e-9, n / np.maximum(norm, 1e-12), normals[np.unique(inverse, return_index=True)[1]])
-    return p, n
+def _patch_corners(points: np.ndarray, k: int) -> np.ndarray:
+    """A few point contacts standing for one link's patch of contact.
+
+    A patch narrower than ``_MIN_SEPARATION`` (1 cm) is one contact at its centroid; of a wider one,
+    up to ``k`` points at least that far apart are kept by farthest-point sampling.  Over a
+    flat patch a contact's wrench is affine in its position, so the patch's extreme points
+    span the wrenches of all of it: this keeps the wrench hull small without shrinking it.
+    """
+    centroid = points.mean(axis=0)
+    first = int(np.argmax(np.linalg.norm(points - centroid, axis=1)))
+    dist = np.linalg.norm(points - points[first], axis=1)
+    if dist.max() < _MIN_SEPARATION:
+        return centroid[None]
+    chosen = [first]
+    while len(chosen) < k:
+        nxt = int(np.argmax(dist))
+        if dist[nxt] < _MIN_SEPARATION:
+            break
+        chosen.append(nxt)
+        dist = np.minimum(dist, np.linalg.norm(points - points[nxt], axis=1))
+    return points[chosen]
 
 
 def segment_distances(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:

@@ -26,7 +26,7 @@ Collision geometry is made of primitives sized to the published dimensions: a bo
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -34,8 +34,8 @@ import numpy as np
 from ..errors import InputError
 
 __all__ = [
-    "JOINT_NAMES", "LINK_NAMES", "HandConfig", "BarrettHand", "LinkShape",
-    "palm_pose_from_approach",
+    "JOINT_NAMES", "LINK_NAMES", "PALM", "KNUCKLES", "PROXIMAL_LINKS", "DISTAL_LINKS",
+    "HandConfig", "BarrettHand", "LinkShape", "palm_pose_from_approach",
 ]
 
 #: the 7 joints the paper reports, in the order of :meth:`HandConfig.to_array`
@@ -47,13 +47,14 @@ LINK_NAMES = ("palm", "knuckle_1", "knuckle_2",
               "proximal_1", "proximal_2", "proximal_3",
               "distal_1", "distal_2", "distal_3")
 
+#: indices into ``LINK_NAMES``
 PALM = 0
 KNUCKLES = (1, 2)
 PROXIMAL_LINKS = (3, 4, 5)
 DISTAL_LINKS = (6, 7, 8)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class HandConfig:
     """Joint values of the hand (radians).
 
@@ -84,6 +85,13 @@ class HandConfig:
         if not np.all(np.isfinite(self.to_array())):
             raise InputError(f"joint values must be finite; got {self.to_array()}")
 
+    def __eq__(self, other) -> bool:
+        if not isinstance(other, HandConfig):
+            return NotImplemented
+        return bool(np.array_equal(self.to_array(), other.to_array()))
+
+    __hash__ = None
+
     @classmethod
     def coupled(cls, spread: float = 0.0, proximal=(0.0, 0.0, 0.0)) -> "HandConfig":
         """A configuration whose distal joints follow the 1/3 coupling."""
@@ -101,13 +109,6 @@ class HandConfig:
     def to_array(self) -> np.ndarray:
         """The paper's 7 joints as one array, ordered like ``JOINT_NAMES``."""
         return np.concatenate([[self.spread], self.proximal, self.distal])
-
-    def with_finger(self, finger: int, proximal: float, distal: float) -> "HandConfig":
-        """A copy with one finger's two joints replaced."""
-        p = self.proximal.copy()
-        d = self.distal.copy()
-        p[finger], d[finger] = proximal, distal
-        return replace(self, proximal=p, distal=d)
 
 
 class LinkShape(NamedTuple):
@@ -171,7 +172,7 @@ class BarrettHand:
     >>> hand = BarrettHand()
     >>> tips = hand.fingertips(HandConfig())          # open hand, palm at the origin
     >>> np.round(tips[2] * 1000, 1).tolist()          # finger 3 points along -y
-    [0.0, -160.6, 36.2]
+    [0.0, -160.6, 36.1]
     """
 
     spread_offset: float = 0.025       # spread axes of fingers 1, 2 at (+-25, 0) mm
@@ -330,10 +331,11 @@ class BarrettHand:
         z = np.array([0.0, 0.0, 1.0])
         for k, finger in enumerate((0, 1)):
             joint, u = self.finger_base(finger, spread)
-            # box y axis along the spread link, top flush with the palm face
+            # box y axis along the spread link, its top level with the finger joints, just
+            # under the palm face: only the part reaching past the palm's outline can touch
             out[k + 1, :3, :3] = np.column_stack([np.cross(u, z), u, z])
             out[k + 1, :3, 3] = joint - 0.5 * self.spread_link * u
-            out[k + 1, 2, 3] = -kh / 2.0
+            out[k + 1, 2, 3] = self.joint_height - kh / 2.0
         return out
 
     def finger_link_poses(self, finger: int, spread: float, proximal: float,

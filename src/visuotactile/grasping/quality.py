@@ -166,9 +166,15 @@ def grasp_quality(points, normals, center, radius: float, friction: float = FRIC
     if len(w) < 7 or np.linalg.matrix_rank(w, tol=1e-9) < 6:
         return GraspQuality(-1.0, 0.0)
     try:
-        hull = ConvexHull(w)
+        # without pre-merging facets ("Q0") QHull is about twice as fast on these 6-D hulls;
+        # contacts on flat, axis-aligned faces can make that fail on round-off, and then
+        # joggling the input ("QJ", perturbations near 1e-11) always gives a hull
+        hull = ConvexHull(w, qhull_options="Q0")
     except QhullError:
-        return GraspQuality(-1.0, 0.0)
+        try:
+            hull = ConvexHull(w, qhull_options="QJ")
+        except QhullError:
+            return GraspQuality(-1.0, 0.0)
     # scipy's facet equations are n . x + b <= 0 inside, with unit n: -b is the origin's
     # distance to each facet, negative for facets the origin lies outside of
     distance = -hull.equations[:, -1]

@@ -1,0 +1,372 @@
+"""A physics lift test of an executed grasp (MuJoCo), the simulated twin of Table V.
+
+Watkins-Valls et al. 2019 (Table V) count a grasp a success when the real Barrett hand lifts
+the object and it stays in the hand.  This module repeats that in MuJoCo:
+
+1. the object is split into convex pieces with CoACD (Wei et al., "Approximate convex
+   decomposition for 3D meshes with collision-aware concavity and tree search", SIGGRAPH
+   2022), because MuJoCo collides every mesh as its convex hull (REFERENCE.md section 9);
+   the split is slow, so it is cached on disk per mesh;
+2. the hand is built from the same primitives as the kinematic model; the palm is a free
+   body welded to a kinematic target (a mocap body, which alone would move without a
+   velocity and so could not drag the object by friction); each finger joint is a position
+   servo with a torque limit;
+3. the hand re-approaches and closes kinematically on the convex pieces, so the simulation
+   starts with the fingers touching and nothing interpenetrating; then, without gravity,
+   the servos squeeze past the contact for a moment (the object is fixed while the real
+   hand closes), gravity is switched on, the hand lifts the object 20 cm and holds it;
+4. the grasp succeeds if the object is still touching the hand and has moved less than
+   ``max_slip`` relative to the palm.
+
+The simulation is deterministic.  ``mujoco`` and ``coacd`` are imported only inside the
+functions that need them, so the rest of the package works without the physics extra.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from ..errors import InputError
+from .autograsp import approach_to_contact, auto_grasp
+from .collision import ObjectCollider
+from .hand import KNUCKLES, PALM, BarrettHand, HandConfig
+from .quality import FRICTION
+
+__all__ = ["LiftResult", "convex_pieces", "default_cache_dir", "lift_test", "hand_object_mjcf"]
+
+#: CoACD settings: coarse enough to take seconds, not minutes, on a 16k-triangle scan
+COACD_PARAMS = dict(threshold=0.1, max_convex_hull=16, preprocess_resolution=30,
+                    resolution=1000, mcts_iterations=60, mcts_nodes=15, mcts_max_depth=2)
+
+
+@dataclass(frozen=True)
+class LiftResult:
+    """Outcome of one lift trial.
+
+    Parameters
+    ----------
+    success : bool
+        The object stayed in the hand.
+    slip : float
+        Displacement of the object relative to the palm from the start of the lift to the
+        end of the hold, metres.
+    rise : float
+        How far the object's centre of mass rose against gravity, metres.
+    in_contact : bool
+        Whether the hand still touched the object at the end.
+    """
+
+    success: bool
+    slip: float
+    rise: float
+    in_contact: bool
+
+
+def default_cache_dir() -> Path:
+    """Where convex decompositions are cached: ``$VISUOTACTILE_CACHE/coacd`` or
+    ``~/.cache/visuotactile/coacd``."""
+    root = os.environ.get("VISUOTACTILE_CACHE")
+    base = Path(root) if root else Path.home() / ".cache" / "visuotactile"
+    return base / "coacd"
+
+
+def _mesh_key(mesh: trimesh.Trimesh, params: dict) -> str:
+    h = hashlib.sha1()
+    h.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
+    h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
+    h.update(json.dumps(params, sort_keys=True).encode())
+    return h.hexdigest()
+
+
+def convex_pieces(mesh, cache_dir=None, seed: int = 0, **params) -> list:
+    """Split a mesh into convex pieces with CoACD, cached on disk.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+        The object (need not be watertight), in its own frame: decompose it once and move
+        the pieces with the object, so every view of it reuses the cache.
+    cache_dir : path, optional
+        Cache folder (default :func:`default_cache_dir`); ``False`` disables the cache.
+    seed : int
+        CoACD's random seed (the split is deterministic for a given seed).
+    **params
+        CoACD options overriding ``COACD_PARAMS``.
+
+    Returns
+    -------
+    list of trimesh.Trimesh
+        Convex pieces.  A mesh that is already convex is returned as its own hull without
+        calling CoACD.
+    """
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise InputError("need a non-empty trimesh.Trimesh to decompose")
+    if mesh.is_watertight and mesh.is_convex:
+        return [mesh.convex_hull]
+    settings = {**COACD_PARAMS, **params, "seed": int(seed)}
+    path = None
+    if cache_dir is not False:
+        folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+        path = folder / f"{_mesh_key(mesh, settings)}.npz"
+        if path.exists():
+            with np.load(path) as data:
+                n = int(data["n"])
+                return [trimesh.Trimesh(data[f"v{i}"], data[f"f{i}"], process=False)
+                        for i in range(n)]
+    import coacd
+
+    coacd.set_log_level("error")
+    parts = coacd.run_coacd(coacd.Mesh(np.asarray(mesh.vertices, dtype=np.float64),
+                                       np.asarray(mesh.faces, dtype=np.int32)), **settings)
+    pieces = [trimesh.Trimesh(np.asarray(v), np.asarray(f), process=False) for v, f in parts]
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {"n": np.array(len(pieces))}
+        for i, p in enumerate(pieces):
+            arrays[f"v{i}"], arrays[f"f{i}"] = p.vertices, p.faces
+        # written under a temporary name, then renamed: a reader never sees half a file
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **arrays)
+        os.replace(tmp, path)
+    return pieces
+
+
+# ---------------------------------------------------------------------- the MJCF model
+def _fmt(values) -> str:
+    return " ".join(f"{float(v):.9g}" for v in np.ravel(values))
+
+
+def _quat(R: np.ndarray) -> np.ndarray:
+    """MuJoCo quaternion (w, x, y, z) of a rotation matrix."""
+    import mujoco
+
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=np.float64).ravel())
+    return q
+
+
+def hand_object_mjcf(hand: BarrettHand, pieces, pose, config: HandConfig, mass: float = 0.25,
+                     friction: float = FRICTION, finger_torque: float = 1.5) -> str:
+    """MJCF text of the hand at ``pose`` / ``config`` and a free object made of ``pieces``.
+
+    Parameters
+    ----------
+    hand : BarrettHand
+    pieces : list of trimesh.Trimesh
+        Convex pieces of the object, in the world frame.
+    pose : (4, 4) float
+        Palm pose.
+    config : HandConfig
+        Initial joint values (the spread is fixed).
+    mass : float
+        Object mass, kg (its inertia is that of the pieces' hull at uniform density).
+    friction : float
+        Sliding friction coefficient of the hand-object contacts.
+    finger_torque : float
+        Torque limit of each proximal servo, N m (the distal servos get a third).
+
+    Returns
+    -------
+    str
+    """
+    hull = trimesh.util.concatenate(pieces).convex_hull
+    if hull.volume > 1e-12:
+        com = hull.center_mass
+        inertia = hull.moment_inertia * (mass / hull.mass)
+    else:
+        # a flat object has no volume to integrate: take a solid ball as wide as it is
+        com = hull.bounds.mean(axis=0)
+        inertia = np.eye(3) * 0.4 * mass * (0.5 * float(hull.extents.max())) ** 2
+    assets = "\n".join(f'    <mesh name="piece{i}" vertex="{_fmt(p.vertices)}"/>'
+                       for i, p in enumerate(pieces))
+    obj_geoms = "\n".join(f'      <geom type="mesh" mesh="piece{i}" class="object"/>'
+                          for i in range(len(pieces)))
+    shapes = hand.link_shapes()
+    local = hand.link_poses(config)
+    palm_geoms = []
+    for k in (PALM,) + KNUCKLES:
+        T = local[k]
+        palm_geoms.append(f'      <geom type="box" size="{_fmt(np.asarray(shapes[k].size) / 2)}" '
+                          f'pos="{_fmt(T[:3, 3])}" quat="{_fmt(_quat(T[:3, :3]))}" class="hand"/>')
+    fingers = []
+    r_rest = hand.distal_rest
+    for f in range(3):
+        joint, u = hand.finger_base(f, config.spread)
+        axis = np.cross(u, [0.0, 0.0, 1.0])
+        prox_end = hand.proximal_link * u
+        d = np.cos(r_rest) * u + np.sin(r_rest) * np.array([0.0, 0.0, 1.0])
+        dist_end = (hand.distal_link - hand.distal_radius) * d
+        fingers.append(f"""      <body name="proximal{f}" pos="{_fmt(joint)}">
+        <joint name="proximal{f}" axis="{_fmt(axis)}" range="{_fmt(hand.proximal_limits)}"/>
+        <geom type="capsule" fromto="0 0 0 {_fmt(prox_end)}" size="{hand.proximal_radius}"
+              class="hand"/>
+        <body name="distal{f}" pos="{_fmt(prox_end)}">
+          <joint name="distal{f}" axis="{_fmt(axis)}" range="{_fmt(hand.distal_limits)}"/>
+          <geom type="capsule" fromto="0 0 0 {_fmt(dist_end)}" size="{hand.distal_radius}"
+                class="hand"/>
+        </body>
+      </body>""")
+    # stiff position servos that saturate at the torque limit once a finger is blocked, as
+    # the Barrett's motors stall: 1.5 N m at the proximal joint is about 12 N at a fingertip
+    actuators = []
+    for f in range(3):
+        actuators.append(f'    <position joint="proximal{f}" kp="20" '
+                         f'forcerange="{-finger_torque} {finger_torque}"/>')
+        actuators.append(f'    <position joint="distal{f}" kp="10" '
+                         f'forcerange="{-finger_torque / 3} {finger_torque / 3}"/>')
+    fullinertia = [inertia[0, 0], inertia[1, 1], inertia[2, 2],
+                   inertia[0, 1], inertia[0, 2], inertia[1, 2]]
+    body_pos = _fmt(np.asarray(pose)[:3, 3])
+    body_quat = _fmt(_quat(np.asarray(pose)[:3, :3]))
+    return f"""<mujoco model="barrett_lift">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="0.002" gravity="0 0 0" cone="elliptic" impratio="10" integrator="implicitfast"/>
+  <default>
+    <joint damping="0.05" armature="0.001" limited="true"/>
+    <default class="hand">
+      <geom contype="1" conaffinity="2" condim="4" friction="{friction} 0.01 0.0001"
+            density="1000"/>
+    </default>
+    <default class="object">
+      <geom contype="2" conaffinity="1" condim="4" friction="{friction} 0.01 0.0001"
+            density="0"/>
+    </default>
+  </default>
+  <asset>
+{assets}
+  </asset>
+  <worldbody>
+    <body name="target" mocap="true" pos="{body_pos}" quat="{body_quat}"/>
+    <body name="palm" pos="{body_pos}" quat="{body_quat}">
+      <freejoint/>
+{chr(10).join(palm_geoms)}
+{chr(10).join(fingers)}
+    </body>
+    <body name="object">
+      <freejoint/>
+      <inertial pos="{_fmt(com)}" mass="{mass}" fullinertia="{_fmt(fullinertia)}"/>
+{obj_geoms}
+    </body>
+  </worldbody>
+  <equality>
+    <!-- a stiff weld: the palm follows its target within a fraction of a millimetre -->
+    <weld body1="palm" body2="target" solref="0.004 1"/>
+  </equality>
+  <actuator>
+{chr(10).join(actuators)}
+  </actuator>
+</mujoco>"""
+
+
+def lift_test(pieces, pose, config: HandConfig, hand: BarrettHand | None = None,
+              gravity=(0.0, 9.81, 0.0), lift_height: float = 0.20, mass: float = 0.25,
+              friction: float = FRICTION, squeeze: float = 0.3, max_slip: float = 0.05,
+              settle_time: float = 0.4, lift_time: float = 1.0,
+              hold_time: float = 1.0) -> LiftResult:
+    """Lift the object with an executed grasp in MuJoCo and check that it stays in the hand.
+
+    Parameters
+    ----------
+    pieces : list of trimesh.Trimesh
+        Convex pieces of the object (:func:`convex_pieces`), in the grasp's frame.
+    pose : (4, 4) float
+        Palm pose of the executed grasp.
+    config : HandConfig
+        Joint values of the executed grasp; its spread is used, the fingers re-close on the
+        pieces.
+    hand : BarrettHand, optional
+    gravity : (3,) float
+        Gravity in the grasp's frame, m/s^2; the default is "down" in the camera's optical
+        frame (+y) for a level camera.  The hand lifts against it.
+    lift_height : float
+        Lift distance, metres (the paper's 20 cm).
+    mass : float
+        Object mass, kg (0.25 kg is typical of the YCB objects a Barrett hand can hold).
+    friction : float
+        Hand-object friction coefficient; by default the 0.4 the planner's quality assumes,
+        so a lift tests the grasp the planner believed in.
+    squeeze : float
+        How far past contact the finger servos aim, radians.
+    max_slip : float
+        Largest object displacement relative to the palm still counted as held, metres.
+    settle_time, lift_time, hold_time : float
+        Durations of the squeeze, the lift and the hold, seconds.
+
+    Returns
+    -------
+    LiftResult
+    """
+    import mujoco
+
+    hand = hand if hand is not None else BarrettHand()
+    pieces = list(pieces)
+    if not pieces:
+        raise InputError("need at least one convex piece of the object to lift")
+    g = np.asarray(gravity, dtype=np.float64).reshape(3)
+    if not np.linalg.norm(g) > 0:
+        raise InputError(f"gravity must be a non-zero vector; got {gravity}")
+    up = -g / np.linalg.norm(g)
+    pose = np.asarray(pose, dtype=np.float64)
+
+    # re-close kinematically on the pieces MuJoCo will collide with, which bulge slightly
+    # past the scanned surface, so the simulation starts touching and not interpenetrating
+    collider = ObjectCollider(trimesh.util.concatenate(pieces), hand)
+    back = pose.copy()
+    back[:3, 3] -= 0.03 * pose[:3, 2]
+    open_hand = HandConfig(spread=config.spread)
+    start, _ = approach_to_contact(collider, back, open_hand, max_distance=0.03)
+    closed = auto_grasp(collider, start, open_hand)
+
+    model = mujoco.MjModel.from_xml_string(
+        hand_object_mjcf(hand, pieces, start, closed, mass=mass, friction=friction))
+    data = mujoco.MjData(model)
+    for f in range(3):
+        data.joint(f"proximal{f}").qpos[0] = closed.proximal[f]
+        data.joint(f"distal{f}").qpos[0] = closed.distal[f]
+    target = np.empty(6)
+    target[0::2] = np.minimum(closed.proximal + squeeze, hand.proximal_limits[1])
+    target[1::2] = np.minimum(closed.distal + squeeze / 3.0, hand.distal_limits[1])
+    data.ctrl[:] = target
+    mujoco.mj_forward(model, data)
+
+    palm_id = model.body("target").mocapid[0]
+    palm_body = model.body("palm").id
+    obj_id = model.body("object").id
+    palm0 = data.mocap_pos[palm_id].copy()
+    dt = model.opt.timestep
+
+    def run(seconds: float, lift_from: float | None = None):
+        n = int(round(seconds / dt))
+        for k in range(n):
+            if lift_from is not None:
+                s = (k + 1) / n
+                s = s * s * (3.0 - 2.0 * s)              # smoothstep: no jerk at the ends
+                data.mocap_pos[palm_id] = palm0 + (lift_from + s * lift_height) * up
+            mujoco.mj_step(model, data)
+
+    run(settle_time)
+    model.opt.gravity[:] = g
+    run(0.2)                                         # gravity on, before moving
+    rel0 = data.xipos[obj_id] - data.xpos[palm_body]
+    height0 = float(data.xipos[obj_id] @ up)
+    run(lift_time, lift_from=0.0)
+    run(hold_time)
+    rel1 = data.xipos[obj_id] - data.xpos[palm_body]
+    slip = float(np.linalg.norm(rel1 - rel0))
+    rise = float(data.xipos[obj_id] @ up) - height0
+    in_contact = False
+    for i in range(data.ncon):
+        c = data.contact[i]
+        bodies = {model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]}
+        if obj_id in bodies and len(bodies) == 2:
+            in_contact = True
+            break
+    return LiftResult(bool(in_contact and slip < max_slip), slip, rise, in_contact)

@@ -1,0 +1,115 @@
+"""Approach to contact and autoGrasp on analytic shapes."""
+import numpy as np
+import pytest
+import trimesh
+
+from visuotactile.errors import InputError
+from visuotactile.grasping.autograsp import approach_to_contact, auto_grasp
+from visuotactile.grasping.collision import CONTACT_THRESHOLD, ObjectCollider, segment_distances
+from visuotactile.grasping.hand import (DISTAL_LINKS, PALM, PROXIMAL_LINKS, BarrettHand, HandConfig,
+                                        palm_pose_from_approach)
+
+HAND = BarrettHand()
+
+
+def box_collider(extents, centre=(0.0, 0.0, 1.0)):
+    box = trimesh.creation.box(extents)
+    box.apply_translation(centre)
+    return ObjectCollider(box)
+
+
+def from_above(collider, height=0.15, spread=0.0):
+    top = collider.mesh.bounds[1, 2]
+    centre = collider.center
+    pose = palm_pose_from_approach([centre[0], centre[1], top + height], [0, 0, -1.0])
+    return pose, HandConfig(spread)
+
+
+def test_approach_stops_within_the_threshold():
+    col = box_collider((0.03, 0.06, 0.1))
+    start, open_hand = from_above(col)
+    pose, touched = approach_to_contact(col, start, open_hand, max_distance=0.3)
+    assert touched
+    gap = pose[2, 3] - col.mesh.bounds[1, 2]        # palm face above the box top
+    assert 0.0 < gap <= CONTACT_THRESHOLD
+    np.testing.assert_allclose(pose[:3, :3], start[:3, :3])
+    assert not col.any_collision(HAND.link_poses(open_hand, pose))
+
+
+def test_approach_without_object_runs_its_full_distance():
+    col = box_collider((0.03, 0.06, 0.1), centre=(1.0, 0.0, 1.0))
+    start = palm_pose_from_approach([0, 0, 1.2], [0, 0, -1.0])
+    pose, touched = approach_to_contact(col, start, HandConfig(), max_distance=0.25)
+    assert not touched
+    np.testing.assert_allclose(pose[:3, 3], [0, 0, 0.95])
+    with pytest.raises(InputError, match="max_distance"):
+        approach_to_contact(col, start, HandConfig(), max_distance=-1)
+
+
+def test_autograsp_on_a_sphere_touches_without_penetrating():
+    ball = trimesh.creation.icosphere(subdivisions=4, radius=0.045)
+    ball.apply_translation([0, 0, 1.0])
+    col = ObjectCollider(ball)
+    start, open_hand = from_above(col, spread=np.pi / 3)
+    pose, _ = approach_to_contact(col, start, open_hand, max_distance=0.3)
+    cfg = auto_grasp(col, pose, open_hand)
+    poses = HAND.link_poses(cfg, pose)
+    assert not col.collisions(poses).any()
+    touching = set(col.contacts(poses).links.tolist())
+    # the palm and every finger touch the ball; no joint went past its limits
+    assert PALM in touching
+    for f in range(3):
+        assert PROXIMAL_LINKS[f] in touching or DISTAL_LINKS[f] in touching
+    HAND.check(cfg)
+    assert cfg.spread == pytest.approx(np.pi / 3)
+
+
+def test_breakaway_keeps_the_distal_joints_closing():
+    # a plate over the open hand: it covers the proximal links, not the raised distal ones,
+    # so the proximal links stop on it at once and only breakaway closes the distal joints
+    col = box_collider((0.23, 0.23, 0.01))
+    start, open_hand = from_above(col)
+    pose, _ = approach_to_contact(col, start, open_hand, max_distance=0.3)
+    free = auto_grasp(col, pose, open_hand, breakaway=True)
+    stuck = auto_grasp(col, pose, open_hand, breakaway=False)
+    np.testing.assert_allclose(stuck.distal, stuck.proximal * HAND.coupling, atol=1e-12)
+    np.testing.assert_allclose(free.proximal, stuck.proximal, atol=1e-12)
+    assert np.all(free.distal >= stuck.distal - 1e-12)
+    assert np.any(free.distal > stuck.distal + 0.1)
+    assert not col.collisions(HAND.link_poses(free, pose)).any()
+
+
+def test_fingers_close_to_their_limits_in_free_space():
+    far = box_collider((0.01, 0.01, 0.01), centre=(2.0, 0.0, 0.0))
+    cfg = auto_grasp(far, np.eye(4), HandConfig(0.0))
+    np.testing.assert_allclose(cfg.proximal, HAND.proximal_limits[1])
+    np.testing.assert_allclose(cfg.distal, HAND.proximal_limits[1] * HAND.coupling)
+
+
+def test_facing_fingers_stop_on_each_other():
+    # at a spread of 90 degrees fingers 1 and 2 close in one plane, towards each other, and
+    # finger 3 closes into the same place: they must stop where their capsules meet
+    far = box_collider((0.01, 0.01, 0.01), centre=(2.0, 0.0, 0.0))
+    cfg = auto_grasp(far, np.eye(4), HandConfig(np.pi / 2))
+    assert np.all(cfg.proximal < HAND.proximal_limits[1] - 0.1)
+    assert cfg.proximal[0] == pytest.approx(cfg.proximal[1])
+    poses = HAND.link_poses(cfg)
+    caps = []
+    for f in range(3):
+        distal_axis = HAND.distal_link - HAND.distal_radius
+        for link, r, length in ((PROXIMAL_LINKS[f], HAND.proximal_radius, HAND.proximal_link),
+                                (DISTAL_LINKS[f], HAND.distal_radius, distal_axis)):
+            T = poses[link]
+            half = 0.5 * length * T[:3, 2]
+            caps.append((f, r, T[:3, 3] - half, T[:3, 3] + half))
+    gaps = [segment_distances(a[2][None], a[3][None], b[2][None], b[3][None])[0] - a[1] - b[1]
+            for k, a in enumerate(caps) for b in caps[k + 1:] if a[0] != b[0]]
+    # the closest pair of capsules of different fingers touch, within the threshold
+    assert 0.0 <= min(gaps) <= CONTACT_THRESHOLD
+
+
+def test_close_to_a_target():
+    far = box_collider((0.01, 0.01, 0.01), centre=(2.0, 0.0, 0.0))
+    target = HandConfig(0.0, [0.5, 1.0, 1.5], [0.3, 0.2, 0.6])
+    cfg = auto_grasp(far, np.eye(4), HandConfig(0.0), target=target)
+    np.testing.assert_allclose(cfg.to_array(), target.to_array(), atol=1e-12)

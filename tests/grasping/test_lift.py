@@ -1,0 +1,82 @@
+"""The MuJoCo lift test and the cached convex decomposition."""
+import numpy as np
+import pytest
+import trimesh
+
+pytest.importorskip("mujoco")
+
+from visuotactile.errors import InputError  # noqa: E402
+from visuotactile.grasping.collision import ObjectCollider  # noqa: E402
+from visuotactile.grasping.execution import execute_grasp  # noqa: E402
+from visuotactile.grasping.hand import HandConfig, palm_pose_from_approach  # noqa: E402
+from visuotactile.grasping.lift import convex_pieces, lift_test  # noqa: E402
+from visuotactile.grasping.planner import grasp_from_approach, plan_grasps  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def box():
+    mesh = trimesh.creation.box((0.06, 0.06, 0.1))
+    mesh.apply_translation([0.01, 0.02, 1.0])
+    return mesh
+
+
+def test_box_is_grasped_and_lifted(box):
+    col = ObjectCollider(box)
+    best = plan_grasps(box, n_directions=6, collider=col)[0]
+    e = execute_grasp(best, col)
+    pieces = convex_pieces(box, cache_dir=False)
+    assert len(pieces) == 1                         # convex: no decomposition needed
+    r = lift_test(pieces, e.pose, e.config)
+    assert r.success and r.in_contact
+    assert r.slip < 0.01
+    assert r.rise == pytest.approx(0.20, abs=0.02)  # it went up with the hand
+
+
+def test_lift_is_deterministic(box):
+    col = ObjectCollider(box)
+    g = grasp_from_approach(col, [1.0, 0.0, 0.0], 0.0, 0.0)
+    a = lift_test([box], g.pose, g.config, gravity=(0, 0, 9.81))
+    b = lift_test([box], g.pose, g.config, gravity=(0, 0, 9.81))
+    assert a == b
+
+
+def test_a_plate_touched_from_one_side_falls():
+    # the hand comes from below a wide plate: its fingertips touch the plate's underside
+    # and nothing reaches round it, so lifting it against gravity pulls it out of the hand
+    plate = trimesh.creation.box((0.3, 0.3, 0.02))
+    plate.apply_translation([0, 0, 1.0])
+    col = ObjectCollider(plate)
+    g = grasp_from_approach(col, [0.0, 0.0, -1.0], 0.0, 0.0)
+    assert g.epsilon == -1.0
+    r = lift_test([plate], g.pose, g.config, gravity=(0, 0, 9.81))
+    assert not r.success and not r.in_contact and r.slip > 0.1
+
+
+def test_decomposition_is_cached(tmp_path, monkeypatch):
+    a = trimesh.creation.box((0.1, 0.02, 0.02))
+    b = trimesh.creation.box((0.02, 0.08, 0.02))
+    b.apply_translation([0.04, 0.03, 0.0])
+    ell = a.union(b)                                 # an L: not convex
+    pieces = convex_pieces(ell, cache_dir=tmp_path)
+    assert len(pieces) >= 2
+    assert all(p.is_convex for p in pieces)
+    assert sum(p.volume for p in pieces) == pytest.approx(ell.volume, rel=0.05)
+    assert len(list(tmp_path.glob("*.npz"))) == 1
+    import coacd
+
+    def fail(*args, **kwargs):
+        raise AssertionError("CoACD ran although the pieces were cached")
+
+    monkeypatch.setattr(coacd, "run_coacd", fail)
+    again = convex_pieces(ell, cache_dir=tmp_path)
+    assert len(again) == len(pieces)
+    for p, q in zip(pieces, again):
+        np.testing.assert_array_equal(p.vertices, q.vertices)
+
+
+def test_bad_input(box):
+    with pytest.raises(InputError):
+        lift_test([], np.eye(4), HandConfig())
+    with pytest.raises(InputError, match="gravity"):
+        lift_test([box], palm_pose_from_approach([0, 0, 0.9], [0, 0, 1]), HandConfig(),
+                  gravity=(0, 0, 0))
