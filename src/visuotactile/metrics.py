@@ -28,8 +28,10 @@ from typing import NamedTuple
 import igl
 import numpy as np
 import trimesh
+from scipy import ndimage
 
 from . import voxelize
+from .grid import VoxelGrid
 from .errors import InputError
 
 __all__ = ["jaccard", "mesh_jaccard", "hausdorff", "chamfer",
@@ -77,7 +79,7 @@ def jaccard(a, b) -> float:
     union = np.count_nonzero(a | b)
     if union == 0:
         return 1.0
-    return np.count_nonzero(a & b) / union
+    return float(np.count_nonzero(a & b) / union)
 
 
 def _as_mesh(mesh, name: str) -> trimesh.Trimesh:
@@ -86,18 +88,12 @@ def _as_mesh(mesh, name: str) -> trimesh.Trimesh:
     return mesh
 
 
-def _solid(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
-    """Which points lie inside a mesh (generalised winding number, robust to open meshes)."""
-    inside = np.zeros(len(points), dtype=bool)
+def _solid(mesh: trimesh.Trimesh, origin: np.ndarray, size: float, resolution: int) -> np.ndarray:
+    """Which voxel centres of a cubic grid lie inside a mesh (winding number >= 1/2)."""
     if len(mesh.faces) == 0:
-        return inside
-    # Points outside the mesh's bounding box are outside; skipping them roughly halves the
-    # work when the two meshes of a comparison differ in extent.
-    lo, hi = mesh.bounds
-    near = np.all((points >= lo) & (points <= hi), axis=1)
-    if np.any(near):
-        inside[near] = voxelize.inside(mesh, points[near])
-    return inside
+        return np.zeros((resolution,) * 3, dtype=bool)
+    grid = VoxelGrid(center=origin, voxel_size=size, dim=resolution, anchor=(0, 0, 0))
+    return voxelize.solid_occupancy(mesh, grid, mode="centers")
 
 
 def mesh_jaccard(mesh_a: trimesh.Trimesh, mesh_b: trimesh.Trimesh, resolution: int = 80) -> float:
@@ -134,10 +130,8 @@ def mesh_jaccard(mesh_a: trimesh.Trimesh, mesh_b: trimesh.Trimesh, resolution: i
     if size <= 0:
         raise InputError("meshes have no extent; cannot voxelise them")
     # cubic voxels: the grid is a cube of `resolution` voxels centred on the joint box
-    centre = (lo + hi) / 2.0
-    ax = (np.arange(resolution) + 0.5 - resolution / 2.0) * size
-    grid = np.stack(np.meshgrid(ax, ax, ax, indexing="ij"), axis=-1).reshape(-1, 3) + centre
-    return jaccard(_solid(mesh_a, grid), _solid(mesh_b, grid))
+    origin = (lo + hi) / 2.0 - resolution / 2.0 * size
+    return jaccard(_solid(mesh_a, origin, size, resolution), _solid(mesh_b, origin, size, resolution))
 
 
 def surface_samples(mesh: trimesh.Trimesh, n_samples: int, seed=0) -> np.ndarray:

@@ -155,7 +155,8 @@ def solid_occupancy(mesh: trimesh.Trimesh, grid: VoxelGrid, mode: str = "interse
     is inside or outside as a whole.  So the winding number is evaluated at
     ``samples_per_region`` voxels of each region and, if they agree, the answer is spread over
     the region; where they disagree (a region leaking through a hole larger than a voxel)
-    every voxel of that region is tested.  Voxels crossed by the surface are always tested.
+    every voxel of that region is tested.  In ``"centers"`` mode the voxels the surface
+    crosses, and their neighbours, are always tested.
     """
     from scipy import ndimage
 
@@ -167,14 +168,16 @@ def solid_occupancy(mesh: trimesh.Trimesh, grid: VoxelGrid, mode: str = "interse
     occ = np.zeros(grid.shape, dtype=bool)
     if not surface.any() and not _box_overlaps_grid(mesh, grid):
         return occ
-    labels, n = ndimage.label(~surface)
-    rng = np.random.default_rng(seed)
+    # Voxels the surface crosses are occupied in "intersects" mode whatever their centre
+    # does, so only "centers" mode tests them, with a margin of one voxel: a crossing between
+    # two voxel centres may lie in the neighbour of the voxel holding the nearest surface point.
+    tested = ndimage.binary_dilation(surface) if mode == "centers" else surface
+    surf_idx = np.flatnonzero(tested.ravel()) if mode == "centers" else np.zeros(0, np.int64)
+    labels, n = ndimage.label(~tested)
     flat = labels.ravel()
     order = np.argsort(flat, kind="stable")
     starts = np.searchsorted(flat[order], np.arange(n + 2))
-    # Voxels the surface crosses are occupied in "intersects" mode whatever their centre
-    # does, so only "centers" mode needs them tested.
-    surf_idx = np.flatnonzero(surface.ravel()) if mode == "centers" else np.zeros(0, dtype=np.int64)
+    rng = np.random.default_rng(seed)
     members = [order[starts[lab]:starts[lab + 1]] for lab in range(1, n + 1)]
     picks = [m if len(m) <= samples_per_region else rng.choice(m, samples_per_region, replace=False)
              for m in members]

@@ -57,39 +57,49 @@ class DepthImage:
     lo: np.ndarray
     pitch: float
 
-    def lookup(self, a, b, order: int = 1):
-        """Observed depth, seen flag and silhouette distance at normalised coordinates.
+    def lookup(self, points):
+        """Observed depth, seen flag and silhouette distance along the rays of points.
 
         Parameters
         ----------
-        a, b : float arrays (broadcast together)
-            ``x / z`` and ``y / z`` of the query points.
-        order : int
-            Spline order of the depth and distance interpolation (0 nearest, 1 bilinear).
+        points : (M, 3) float
+            Camera-frame points (z > 0).
 
         Returns
         -------
-        z : float array
-            Observed depth along each query's ray.
-        seen : bool array
-            Whether the ray hit an observed pixel.
-        inside : float array
-            Signed distance to the silhouette edge, pixels (positive inside); far outside
-            the image it is very negative.
+        z : (M,) float
+            Observed depth along each point's ray (bilinear in the image).
+        seen : (M,) bool
+            Whether the ray meets an observed pixel (nearest pixel).
+        inside : (M,) float
+            Signed distance to the silhouette edge in pixels (bilinear), positive inside;
+            -inf outside the image.
         """
-        a, b = np.broadcast_arrays(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
-        u = (a - self.lo[0]) / self.pitch
-        v = (b - self.lo[1]) / self.pitch
-        coords = np.stack([u.ravel(), v.ravel()])
-        # Outside the image the silhouette distance keeps falling with distance: no object there.
-        far = -1e6
-        z = ndimage.map_coordinates(self.z, coords, order=order, mode="nearest")
-        inside = ndimage.map_coordinates(self.inside, coords, order=order, mode="constant", cval=far)
-        ui, vi = np.rint(coords).astype(np.int64)
-        ok = (ui >= 0) & (ui < self.seen.shape[0]) & (vi >= 0) & (vi < self.seen.shape[1])
-        seen = np.zeros(ui.shape, dtype=bool)
-        seen[ok] = self.seen[ui[ok], vi[ok]]
-        return z.reshape(a.shape), seen.reshape(a.shape), inside.reshape(a.shape)
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        H, W = self.z.shape
+        u = (p[:, 0] / p[:, 2] - self.lo[0]) / self.pitch
+        v = (p[:, 1] / p[:, 2] - self.lo[1]) / self.pitch
+        outside = (u < 0) | (u > H - 1) | (v < 0) | (v > W - 1)
+        # Bilinear interpolation by hand: four 1-D gathers per image, several times faster
+        # than scipy.ndimage.map_coordinates.
+        u0 = np.clip(np.floor(u), 0, H - 2).astype(np.int64)
+        v0 = np.clip(np.floor(v), 0, W - 2).astype(np.int64)
+        fu = np.clip(u - u0, 0.0, 1.0)
+        fv = np.clip(v - v0, 0.0, 1.0)
+        i00 = u0 * W + v0
+        w = ((1 - fu) * (1 - fv), (1 - fu) * fv, fu * (1 - fv), fu * fv)
+        corners = (i00, i00 + 1, i00 + W, i00 + W + 1)
+
+        def bilinear(img):
+            flat = img.ravel()
+            return sum(wk * flat[ik] for wk, ik in zip(w, corners))
+
+        z, inside = bilinear(self.z), bilinear(self.inside)
+        inside[outside] = -np.inf
+        ui = np.clip(np.rint(u), 0, H - 1).astype(np.int64)
+        vi = np.clip(np.rint(v), 0, W - 1).astype(np.int64)
+        seen = self.seen[ui, vi] & ~outside
+        return z, seen, inside
 
 
 def _pitch(ab: np.ndarray, seed=0) -> float:
@@ -153,14 +163,14 @@ def _ramp(s: np.ndarray, width: float) -> np.ndarray:
     return np.clip(0.5 + 0.5 * s / width, 0.0, 1.0)
 
 
-def observation_bounds(axes, image: DepthImage, width: float, slab: float,
+def observation_bounds(points, image: DepthImage, width: float, slab: float,
                        silhouette: bool = True):
-    """Bounds that one depth view puts on an occupancy field sampled on an axis-aligned grid.
+    """Bounds that one depth view puts on an occupancy field at given points.
 
     Parameters
     ----------
-    axes : tuple of three (n_i,) float arrays
-        Camera-frame x, y and z coordinates of the grid's samples (all z > 0).
+    points : (M, 3) float
+        Camera-frame sample positions (z > 0).
     image : DepthImage
     width : float
         Half-width of the ramp across a constraint (metres); at least the sample spacing,
@@ -173,22 +183,19 @@ def observation_bounds(axes, image: DepthImage, width: float, slab: float,
 
     Returns
     -------
-    lower, upper : (n_x, n_y, n_z) float
+    lower, upper : (M,) float
         The field must satisfy ``lower <= p <= upper``; ``upper`` wins where they conflict.
         Both are 0.5 on the observed surface.
     """
-    X, Y, Z = (np.asarray(a, dtype=np.float64) for a in axes)
-    a = X[:, None, None] / Z[None, None, :]
-    b = Y[None, :, None] / Z[None, None, :]
-    z_obs, seen, inside = image.lookup(a, b)
-    s = Z[None, None, :] - z_obs                   # > 0 behind the observed surface
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    z_obs, seen, inside = image.lookup(p)
+    s = p[:, 2] - z_obs                              # > 0 behind the observed surface
     ramp = _ramp(s, width)
     upper = np.where(seen, ramp, 1.0)
     lower = np.where(seen & (s <= slab), np.where(s <= width, ramp, 1.0), 0.0)
     if silhouette:
         # lateral distance to the silhouette edge, pixels -> metres at each sample's depth
-        lateral = inside * image.pitch * Z[None, None, :]
-        upper = np.minimum(upper, _ramp(lateral, width))
+        upper = np.minimum(upper, _ramp(inside * image.pitch * p[:, 2], width))
     return lower, upper
 
 

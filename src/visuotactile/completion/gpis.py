@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import linalg, ndimage
 from scipy.spatial import cKDTree
-from scipy.spatial.distance import pdist
+from scipy.spatial.distance import pdist, squareform
 
 from ..errors import InputError
 from .base import Completion, register
@@ -100,9 +100,8 @@ class GaussianProcessSurface:
         # centre the data: distances of points a metre from the camera lose digits otherwise
         self.shift = X.mean(axis=0)
         X = X - self.shift
-        self.R = float(pdist(X).max())
-        D = np.sqrt(np.maximum(np.sum(X ** 2, 1)[:, None] + np.sum(X ** 2, 1)[None]
-                               - 2.0 * X @ X.T, 0.0))
+        D = squareform(pdist(X))
+        self.R = float(D.max())
         K = thin_plate(D, self.R)
         K[np.diag_indices_from(K)] += noise
         try:

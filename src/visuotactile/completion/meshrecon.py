@@ -27,10 +27,11 @@ import itertools
 
 import numpy as np
 import trimesh
-from scipy import ndimage
+from scipy import ndimage, sparse
 from scipy.spatial import cKDTree
 
 from ..grid import VoxelGrid
+from .base import Stopwatch
 from .surface import _check, _surface, marching_cubes
 
 __all__ = ["varley2017_surface", "lempitsky_smooth", "fill_column_gaps"]
@@ -117,17 +118,33 @@ def lempitsky_smooth(occupied: np.ndarray, iterations: int = 500, band: int = 3)
     f = np.where(occ, 1.0, -1.0)
     inner = ndimage.distance_transform_cdt(occ, metric="chessboard")
     outer = ndimage.distance_transform_cdt(~occ, metric="chessboard")
-    free = np.where(occ, inner, outer) <= band
-    stencil = np.array([1.0, -4.0, 6.0, -4.0, 1.0])   # D2^T D2, the energy's gradient per axis
+    band = np.flatnonzero(np.where(occ, inner, outer) <= max(int(band), 1))
+    # The energy's gradient in the band, sum over axes of the stencil D2^T D2 =
+    # [1, -4, 6, -4, 1], as one sparse matrix over the band's rows: the band is a thin
+    # shell, so this is far cheaper than filtering the whole volume every iteration.
+    # Neighbours beyond the array are clamped to its edge.
+    shape = occ.shape
+    coords = np.unravel_index(band, shape)
+    rows, cols, vals = [], [], []
+    for axis in range(3):
+        for off, wgt in zip((-2, -1, 0, 1, 2), (1.0, -4.0, 6.0, -4.0, 1.0)):
+            c = list(coords)
+            c[axis] = np.clip(c[axis] + off, 0, shape[axis] - 1)
+            rows.append(np.arange(len(band)))
+            cols.append(np.ravel_multi_index(tuple(c), shape))
+            vals.append(np.full(len(band), wgt))
+    L = sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(len(band), occ.size))
+    inside = occ.ravel()[band]
     step = 1.0 / 30.0                                  # below the stability limit 2 / 48
     # a small margin keeps constrained samples off the level itself, where marching cubes
     # would have to guess the side
     eps = 1e-3
+    flat = f.ravel()
     for _ in range(iterations):
-        grad = sum(ndimage.correlate1d(f, stencil, axis=a, mode="nearest") for a in range(3))
-        f = np.where(free, f - step * grad, f)
-        f = np.where(occ, np.maximum(f, eps), np.minimum(f, -eps))
-    return f
+        fb = flat[band] - step * (L @ flat)
+        flat[band] = np.where(inside, np.maximum(fb, eps), np.minimum(fb, -eps))
+    return flat.reshape(shape)
 
 
 @_surface("varley2017")
@@ -157,8 +174,6 @@ def varley2017_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None,
     -------
     trimesh.Trimesh
     """
-    from .base import Stopwatch
-
     sw = stopwatch or Stopwatch()
     occ = _check(probabilities, grid, level) > level
     observed = [p for p in (depth, tactile) if p is not None and len(p)]

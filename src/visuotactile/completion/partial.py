@@ -11,7 +11,7 @@ import numpy as np
 import trimesh
 
 from .base import Completion, register
-from .surface import marching_cubes
+from .surface import marching_cubes, umbrella_operator
 
 __all__ = ["complete_partial", "laplacian_smooth"]
 
@@ -24,7 +24,8 @@ def laplacian_smooth(mesh: trimesh.Trimesh, iterations: int = 3) -> trimesh.Trim
     """
     if iterations > 0 and len(mesh.faces):
         trimesh.smoothing.filter_laplacian(mesh, lamb=1.0, iterations=iterations,
-                                           volume_constraint=False)
+                                           volume_constraint=False,
+                                           laplacian_operator=umbrella_operator(mesh))
     return mesh
 
 

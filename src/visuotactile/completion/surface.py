@@ -11,14 +11,15 @@ Three extractors, selected by name through :func:`extract_surface`:
     5), which Watkins-Valls et al. 2019 reused: see :mod:`.meshrecon`.
 ``"carved"`` (the default, ours)
     The probabilities are upsampled, eroded by the half voxel that the "voxel intersects the
-    object" ground truth inflates every surface by, and then bounded by what the depth view
-    proves (:mod:`.carving`): free in front of the observed surface and outside the
-    silhouette, solid on and just behind it, solid at each touch. Marching cubes at 0.5 then
-    passes the surface through the observed points to sub-voxel accuracy, keeps the lateral
-    outline of the silhouette, and leaves the unseen back to the network. Small detached
-    blobs are dropped and the mesh is Taubin-smoothed (Taubin 1995, "A signal processing
-    approach to fair surface design"), which removes the marching-cubes terraces without
-    shrinking the shape the way plain Laplacian smoothing does.
+    object" ground truth inflates every surface by (parts too thin to survive an erosion
+    are left as they are), and then bounded by what the depth view proves (:mod:`.carving`):
+    free in front of the observed surface and outside the silhouette, solid on and just
+    behind it, solid at each touch. Marching cubes at 0.5 then passes the surface through
+    the observed points to sub-voxel accuracy, keeps the lateral outline of the silhouette,
+    and leaves the unseen back to the network. Small detached blobs holding no observed
+    point or touch are dropped, and the mesh is Taubin-smoothed (Taubin 1995, "A signal
+    processing approach to fair surface design"), which removes the marching-cubes terraces
+    without shrinking the shape the way plain Laplacian smoothing does.
 
 Every mesh is closed: the sampled volume is padded with empty samples before marching cubes.
 """
@@ -28,15 +29,20 @@ from typing import Callable
 
 import numpy as np
 import trimesh
-from scipy import ndimage
+from scipy import ndimage, sparse
 from skimage import measure
 
 from ..errors import InputError
 from ..grid import VoxelGrid
+from .base import Stopwatch
 from .carving import depth_image, observation_bounds, touch_bounds
 
-__all__ = ["SURFACES", "extract_surface", "marching_cubes", "sample_implicit", "marching_cubes_surface",
+__all__ = ["SURFACES", "extract_surface", "marching_cubes", "sample_implicit", "upsample_linear",
+           "erode_thick", "umbrella_operator", "marching_cubes_surface",
            "carved_surface", "keep_large_components"]
+
+#: field values below which the carved extractor does not look up the depth view
+CARVE_FLOOR = 0.2
 
 #: registry: surface extractor name -> function
 SURFACES: dict[str, Callable[..., trimesh.Trimesh]] = {}
@@ -76,13 +82,50 @@ def marching_cubes(volume, origin, spacing: float, level: float = 0.5) -> trimes
     if vol.size == 0 or vol.max() <= level:
         return trimesh.Trimesh()
     # Padding with a value below the level closes the surface where the object reaches the
-    # edge of the sampled box.
-    padded = np.pad(vol, 1, mode="constant", constant_values=min(0.0, level - 1.0))
+    # edge of the sampled box; for an occupancy (level in (0, 1)) a zero pad puts that
+    # closing face on the box's boundary, half a sample beyond the last sample.
+    padded = np.pad(vol, 1, mode="constant", constant_values=0.0 if level > 0 else level - 1.0)
     verts, faces, _, _ = measure.marching_cubes(padded, level=level, allow_degenerate=False)
     verts = (verts - 1.0) * spacing + np.asarray(origin, dtype=np.float64)
     # scikit-image orients triangles towards increasing values (the inside); flip them so the
     # normals point out and the volume comes out positive.
-    return trimesh.Trimesh(verts, faces[:, ::-1], process=True)
+    # process=False: the vertices are already shared and unique; merging them again costs
+    # a sort of all of them
+    return trimesh.Trimesh(verts, faces[:, ::-1], process=False)
+
+
+def upsample_linear(volume, factor: int) -> np.ndarray:
+    """Trilinear upsampling of a voxel array, each voxel split into ``factor^3``.
+
+    Sample k of the result sits at ``(k + 0.5) / factor`` voxel widths, i.e. the voxel
+    centres of the finer grid covering the same box (``scipy.ndimage.zoom`` with
+    ``grid_mode=True``, ``order=1``, ``mode="nearest"`` gives the same numbers, several times
+    slower: it goes through its general spline machinery; this is three separable passes).
+
+    Parameters
+    ----------
+    volume : (n_x, n_y, n_z) float
+    factor : int
+
+    Returns
+    -------
+    (factor n_x, factor n_y, factor n_z) float32
+    """
+    out = np.asarray(volume, dtype=np.float32)
+    if factor == 1:
+        return out.copy()
+    for axis in range(3):
+        n = out.shape[axis]
+        # fractional coarse coordinate of each fine sample, clamped at the edges ("nearest")
+        t = np.clip((np.arange(n * factor) + 0.5) / factor - 0.5, 0.0, n - 1.0)
+        i0 = np.minimum(np.floor(t).astype(np.int64), max(n - 2, 0))
+        w = (t - i0).astype(np.float32)
+        i1 = np.minimum(i0 + 1, n - 1)
+        shape = [1, 1, 1]
+        shape[axis] = -1
+        w = w.reshape(shape)
+        out = np.take(out, i0, axis=axis) * (1 - w) + np.take(out, i1, axis=axis) * w
+    return out
 
 
 def sample_implicit(func, axes, factor: int = 3) -> np.ndarray:
@@ -135,6 +178,73 @@ def sample_implicit(func, axes, factor: int = 3) -> np.ndarray:
     return field
 
 
+def umbrella_operator(mesh: trimesh.Trimesh) -> sparse.csr_matrix:
+    """The uniform ("umbrella") Laplacian: each vertex's row averages its neighbours.
+
+    ``trimesh.smoothing.laplacian_calculation`` counts an edge shared by more than two faces
+    (which marching cubes makes where voxels touch only along an edge) twice in the row
+    sum but once in the row, so the row sums to less than one and smoothing drags such
+    vertices towards the frame's origin. Here the neighbours come from the unique edges.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+
+    Returns
+    -------
+    (V, V) scipy.sparse.csr_matrix
+        Rows sum to one (isolated vertices keep themselves).
+    """
+    n = len(mesh.vertices)
+    f = np.asarray(mesh.faces, dtype=np.int64)
+    # both directions of every face edge; the sparse constructor merges repeats, and setting
+    # the merged entries to one counts each neighbour once however many faces share the edge
+    rows = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
+    cols = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
+    A = sparse.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    A.sum_duplicates()
+    A.data[:] = 1.0
+    degree = np.diff(A.indptr)
+    # vertices without a neighbour keep themselves
+    A = A + sparse.diags((degree == 0).astype(float))
+    return sparse.diags(1.0 / np.maximum(degree, 1)) @ A
+
+
+def erode_thick(field: np.ndarray, radius: float) -> np.ndarray:
+    """Grey erosion of a field by a ball, except where it would erase a thin part entirely.
+
+    Parameters
+    ----------
+    field : (n_x, n_y, n_z) float
+        Occupancy-like field, solid above 0.5.
+    radius : float
+        Ball radius in samples.
+
+    Returns
+    -------
+    (n_x, n_y, n_z) float
+        The eroded field where the solid survives erosion (its surface moves in by
+        ``radius``), the original field on parts thinner than ``2 radius``, which an erosion
+        would remove rather than trim.
+    """
+    k = int(np.ceil(radius))
+    if radius < np.sqrt(2.0):
+        # the ball holds just the six neighbours: the minimum over it is the minimum of
+        # three 1-D minimum filters, several times faster than a general grey erosion
+        eroded = np.minimum.reduce([ndimage.minimum_filter1d(field, 3, axis=a) for a in range(3)])
+    else:
+        ax = np.arange(-k, k + 1)
+        ball = np.sum(np.stack(np.meshgrid(ax, ax, ax, indexing="ij")) ** 2, axis=0) <= radius ** 2 + 1e-9
+        eroded = ndimage.grey_erosion(field, footprint=ball)
+    solid = field > 0.5
+    # the part of the solid within reach of what survives the erosion is only trimmed by it
+    # (a cube's reach, so that a box's edges count as trimmed); the rest is thin and keeps
+    # its original values
+    opened = ndimage.maximum_filter(eroded > 0.5, size=2 * k + 1) & solid
+    thin = solid & ~opened
+    return np.where(thin, field, eroded)
+
+
 def keep_large_components(occupied: np.ndarray, min_fraction: float, keep=None) -> np.ndarray:
     """Drop connected blobs much smaller than the largest one.
 
@@ -184,7 +294,7 @@ def marching_cubes_surface(probabilities, grid: VoxelGrid, depth=None, tactile=N
 def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
                    level: float = 0.5, upsample: int = 2, order: int = 1, erode: float = 0.5,
                    slab: float = 0.5, touch_radius: float = 0.5, silhouette: bool = True,
-                   min_component: float = 0.1, smooth_iterations: int = 10,
+                   min_component: float = 0.1, smooth_iterations: int = 5,
                    stopwatch=None) -> trimesh.Trimesh:
     """Our extractor: the network's field, bounded by the depth view and the touches.
 
@@ -215,7 +325,8 @@ def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
     silhouette : bool
         Carve everything outside the view's silhouette.
     min_component : float
-        Drop connected blobs smaller than this fraction of the largest (0 keeps all).
+        Drop connected blobs smaller than this fraction of the largest unless they hold an
+        observed point or a touch (0 keeps all).
     smooth_iterations : int
         Taubin smoothing passes (0: none).
     stopwatch : Stopwatch, optional
@@ -226,8 +337,6 @@ def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
     trimesh.Trimesh
         Camera frame, metres.
     """
-    from .base import Stopwatch  # here: base imports the methods, which import this module
-
     sw = stopwatch or Stopwatch()
     prob = _check(probabilities, grid, level)
     if upsample < 1 or int(upsample) != upsample:
@@ -248,9 +357,11 @@ def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
         lo = np.maximum(np.array([a.min() for a in nz]) - 2, 0)
         hi = np.minimum(np.array([a.max() for a in nz]) + 3, grid.dim)
         crop = prob[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]
-        # grid_mode: fine sample k of a coarse voxel run sits at (k + 0.5) / u voxel widths
-        field = ndimage.zoom(crop, u, order=order, mode="nearest", grid_mode=True) if u > 1 else crop.copy()
-        if order > 1:
+        if order == 1:
+            field = upsample_linear(crop, u)
+        else:
+            # fine sample k of a coarse voxel run sits at (k + 0.5) / u voxel widths
+            field = ndimage.zoom(crop, u, order=order, mode="nearest", grid_mode=True)
             np.clip(field, 0.0, 1.0, out=field)
         if level != 0.5:
             # piecewise-linear remap of `level` to 0.5, so the constraints' ramps stay valid
@@ -259,29 +370,54 @@ def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
         origin = grid.origin + lo * grid.voxel_size + h / 2.0    # centre of fine sample [0, 0, 0]
     with sw("erode"):
         r = erode * u
-        if r > 0:
-            ax = np.arange(-int(np.ceil(r)), int(np.ceil(r)) + 1)
-            ball = np.sum(np.stack(np.meshgrid(ax, ax, ax, indexing="ij")) ** 2, axis=0) <= r * r + 1e-9
-            field = ndimage.grey_erosion(field, footprint=ball)
+        if r >= 1:
+            field = erode_thick(field, r)
     with sw("carve"):
-        axes = [origin[i] + np.arange(field.shape[i]) * h for i in range(3)]
         width = h
         if depth is not None and len(depth):
             image = depth_image(depth)
-            lower, upper = observation_bounds(axes, image, width, slab * grid.voxel_size, silhouette)
-            field = np.minimum(np.maximum(field, lower), upper)
+            # Bounding the field matters near the observed surface (where the view forces
+            # matter) and where the field is high enough to take part in the surface; samples
+            # below CARVE_FLOOR are left as they are, which saves most of the work and moves
+            # no surface by more than a sliver of a sample.
+            near = np.zeros(field.shape, dtype=bool)
+            idx = np.floor((depth - (origin - h / 2.0)) / h).astype(np.int64)
+            ok = np.all((idx >= 0) & (idx < field.shape), axis=1)
+            near[tuple(idx[ok].T)] = True
+            reach = int(np.ceil((slab * grid.voxel_size + width) / h)) + 2
+            near = ndimage.maximum_filter(near, size=2 * reach + 1)
+            cand = np.nonzero(near | (field > CARVE_FLOOR))
+            pts = origin + np.stack(cand, axis=1) * h
+            lower, upper = observation_bounds(pts, image, width, slab * grid.voxel_size, silhouette)
+            field[cand] = np.minimum(np.maximum(field[cand], lower), upper)
+        evidence = np.zeros(field.shape, dtype=bool)
+        if depth is not None and len(depth):
+            evidence[cand] = lower > 0.5
         if tactile is not None and len(tactile):
-            field = np.maximum(field, touch_bounds(field.shape, origin, h, tactile,
-                                                   touch_radius * grid.voxel_size, width))
+            forced = touch_bounds(field.shape, origin, h, tactile, touch_radius * grid.voxel_size,
+                                  width)
+            field = np.maximum(field, forced)
+            evidence |= forced > 0.5
         if min_component > 0:
+            # detached blobs the network made up; any blob holding an observed point or a
+            # touch is real, however small (a fork's tines, a chain's links)
             solid = field > 0.5
-            kept = keep_large_components(solid, min_component)
+            kept = keep_large_components(solid, min_component, keep=evidence)
             field = np.where(solid & ~kept, 0.0, field)
     with sw("marching_cubes"):
-        mesh = marching_cubes(field, origin, h, 0.5)
+        # crop to the solid (plus a sample) first: marching cubes pays for every sample
+        solid = field > 0.5
+        if not solid.any():
+            return trimesh.Trimesh()
+        box = [np.nonzero(solid.any(axis=tuple(j for j in range(3) if j != i)))[0] for i in range(3)]
+        start = np.array([max(b[0] - 1, 0) for b in box])
+        stop = np.array([min(b[-1] + 2, n) for b, n in zip(box, field.shape)])
+        field = field[start[0]:stop[0], start[1]:stop[1], start[2]:stop[2]]
+        mesh = marching_cubes(field, origin + start * h, h, 0.5)
     with sw("smooth"):
         if smooth_iterations > 0 and len(mesh.faces):
-            trimesh.smoothing.filter_taubin(mesh, lamb=0.5, nu=0.53, iterations=smooth_iterations)
+            trimesh.smoothing.filter_taubin(mesh, lamb=0.5, nu=0.53, iterations=smooth_iterations,
+                                            laplacian_operator=umbrella_operator(mesh))
     return mesh
 
 

@@ -1,0 +1,76 @@
+"""``visuotactile complete``: clouds in, a mesh (and optionally a JSON report) out.
+
+Bad input -- an unreadable or empty cloud, too few finite points, a cloud in millimetres,
+touches outside the depth cloud's grid, an unknown method or output format -- raises
+:class:`~visuotactile.errors.InputError`, which the command line prints as one line with exit
+status 2. Nothing is written unless the completion succeeds, and both files are written
+atomically (the mesh first, then the report), so a failure never leaves a partial file.
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from .. import io
+from ..errors import InputError
+from .base import complete
+
+__all__ = ["run_cli", "report"]
+
+#: the methods that take a network (``--model``)
+NETWORK_METHODS = ("cnn", "depth-cnn")
+
+
+def report(result, args) -> dict:
+    """The JSON report of a completion: inputs, grid, mesh summary, timings, warnings."""
+    mesh = result.mesh
+    return {
+        "method": result.method,
+        "depth": str(args.depth),
+        "tactile": None if args.tactile is None else str(args.tactile),
+        "model": args.model,
+        "out": str(args.out),
+        "grid": None if result.grid is None else result.grid.to_dict(),
+        "mesh": {"vertices": int(len(mesh.vertices)), "faces": int(len(mesh.faces)),
+                 "watertight": bool(mesh.is_watertight),
+                 "volume_m3": float(mesh.volume) if mesh.is_watertight else None,
+                 "bounds_m": mesh.bounds.tolist()},
+        "timings_s": {k: float(v) for k, v in result.timings.items()},
+        "warnings": list(result.warnings),
+    }
+
+
+def run_cli(args) -> int:
+    """Run ``visuotactile complete`` (flags: see :mod:`visuotactile.cli`).
+
+    Returns
+    -------
+    int
+        0 on success, 1 if the method produced an empty mesh (nothing is written).
+    """
+    out = Path(args.out)
+    if out.suffix.lower() not in io.MESH_FORMATS:
+        raise InputError(f"--out {out}: unknown mesh extension {out.suffix!r}; expected one of "
+                         f"{', '.join(io.MESH_FORMATS)}")
+    if args.model is not None and args.method not in NETWORK_METHODS:
+        raise InputError(f"--model applies to the network methods ({', '.join(NETWORK_METHODS)}); "
+                         f"method {args.method!r} takes none")
+    depth = io.read_cloud(args.depth)
+    tactile = None if args.tactile is None else io.read_cloud(args.tactile)
+    options = {} if args.model is None else {"model": args.model}
+    result = complete(depth, tactile, method=args.method, **options)
+    for warning in result.warnings:
+        print(f"visuotactile complete: warning: {warning}", file=sys.stderr)
+    if len(result.mesh.faces) == 0:
+        print(f"visuotactile complete: error: the {args.method} completion is empty; "
+              "no mesh written", file=sys.stderr)
+        return 1
+    io.write_mesh(out, result.mesh)
+    if args.report is not None:
+        with io.atomic_write(args.report, "w") as f:
+            json.dump(report(result, args), f, indent=2)
+            f.write("\n")
+    print(f"wrote {out} ({len(result.mesh.faces)} faces, {args.method}, "
+          f"{result.timings['total'] * 1e3:.0f} ms)")
+    return 0

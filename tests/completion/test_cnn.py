@@ -1,0 +1,98 @@
+"""The CNN methods with stand-in networks: inputs, surfaces, model resolution and caching."""
+import numpy as np
+import pytest
+
+from conftest import DilateBehind
+from visuotactile import metrics
+from visuotactile.completion import cnn, complete
+from visuotactile.errors import InputError
+
+
+def test_cnn_feeds_depth_and_touch_merged(sphere_view):
+    v = sphere_view
+    net = DilateBehind()
+    c = complete(v.depth, v.tactile, method="cnn", model=net)
+    (x,) = net.inputs
+    assert x.shape == (1, 1, 40, 40, 40) and x.dtype == np.float32
+    expected = v.grid.voxelize(v.depth) | v.grid.voxelize(v.tactile)
+    np.testing.assert_array_equal(x[0, 0] > 0.5, expected)
+    assert c.probabilities.shape == (40, 40, 40) and c.probabilities.dtype == np.float32
+    np.testing.assert_array_equal(c.occupancy, c.probabilities >= 0.5)
+    assert {"voxelize", "load_model", "network", "surface", "total"} <= set(c.timings)
+
+
+def test_separate_channels_keep_touch_apart(sphere_view):
+    v = sphere_view
+    net = DilateBehind(channels="separate")
+    complete(v.depth, v.tactile, method="cnn", model=net)
+    (x,) = net.inputs
+    assert x.shape == (1, 2, 40, 40, 40)
+    np.testing.assert_array_equal(x[0, 0] > 0.5, v.grid.voxelize(v.depth))
+    np.testing.assert_array_equal(x[0, 1] > 0.5, v.grid.voxelize(v.tactile))
+
+
+def test_depth_cnn_never_sees_the_touches(sphere_view):
+    v = sphere_view
+    net = DilateBehind(input_mode="depth")
+    with_touch = complete(v.depth, v.tactile, method="depth-cnn", model=net)
+    without = complete(v.depth, None, method="depth-cnn", model=net)
+    np.testing.assert_array_equal(net.inputs[0], net.inputs[1])
+    np.testing.assert_allclose(with_touch.mesh.vertices, without.mesh.vertices)
+
+
+def test_cnn_mesh_completes_behind_the_view(sphere_view):
+    v = sphere_view
+    c = complete(v.depth, v.tactile, method="cnn", model=DilateBehind(depth=30))
+    partial = complete(v.depth, v.tactile, method="partial")
+    assert c.mesh.is_watertight
+    assert metrics.mesh_jaccard(c.mesh, v.mesh) > 0.6 > metrics.mesh_jaccard(partial.mesh, v.mesh)
+
+
+def test_surface_extractor_is_selectable(sphere_view):
+    v = sphere_view
+    a = complete(v.depth, v.tactile, method="cnn", model=DilateBehind(), surface="marching-cubes")
+    b = complete(v.depth, v.tactile, method="cnn", model=DilateBehind(),
+                 surface="carved", surface_options={"upsample": 3})
+    assert len(b.mesh.faces) > len(a.mesh.faces)
+    assert {"upsample", "carve", "marching_cubes"} <= set(b.timings)
+    with pytest.raises(InputError, match="unknown surface extractor"):
+        complete(v.depth, method="cnn", model=DilateBehind(), surface="nope")
+
+
+def test_a_network_with_the_wrong_output_shape_is_reported(sphere_view):
+    class Broken(DilateBehind):
+        def predict_proba(self, x):
+            return np.zeros((1, 32, 32, 32), np.float32)
+
+    with pytest.raises(InputError, match="shape"):
+        complete(sphere_view.depth, method="cnn", model=Broken())
+
+
+def test_models_by_name_or_path_are_loaded_once(monkeypatch, tmp_path, sphere_view):
+    loads = []
+
+    def fake_load(name_or_path):
+        loads.append(name_or_path)
+        return DilateBehind()
+
+    monkeypatch.setattr("visuotactile.models.load_model", fake_load)
+    cnn._load.cache_clear()
+    path = tmp_path / "net.pt"
+    path.write_bytes(b"weights")
+    a = cnn.resolve_model(str(path), "cnn")
+    assert cnn.resolve_model(path, "cnn") is a
+    assert cnn.resolve_model(None, "depth-cnn") is cnn.resolve_model("depth-cnn", "cnn")
+    assert loads == [str(path.resolve()), "depth-cnn"]
+    path.write_bytes(b"retrained weights")           # a new file is loaded again
+    import os
+    os.utime(path, ns=(1, 1))
+    assert cnn.resolve_model(path, "cnn") is not a
+    cnn._load.cache_clear()
+
+
+def test_a_missing_model_file_is_an_input_error(tmp_path, sphere_view):
+    cnn._load.cache_clear()
+    with pytest.raises(InputError, match="does not exist"):
+        complete(sphere_view.depth, method="cnn", model=tmp_path / "missing.pt")
+    with pytest.raises(InputError, match="shipped name"):
+        cnn.resolve_model(3.5, "cnn")

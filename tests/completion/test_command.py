@@ -1,0 +1,108 @@
+"""``visuotactile complete``: files in, mesh and report out; bad input is one line, exit 2."""
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from conftest import DilateBehind
+from visuotactile.cli import main
+
+
+@pytest.fixture()
+def clouds(tmp_path, sphere_view):
+    depth, tactile = tmp_path / "depth.npy", tmp_path / "touch.xyz"
+    np.save(depth, sphere_view.depth)
+    np.savetxt(tactile, sphere_view.tactile)
+    return depth, tactile
+
+
+def run(capsys, *argv):
+    rc = main(["complete", *map(str, argv)])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_complete_writes_a_mesh_and_a_report(tmp_path, clouds, capsys):
+    depth, tactile = clouds
+    out, rep = tmp_path / "m" / "mesh.ply", tmp_path / "report.json"
+    rc, stdout, err = run(capsys, "--depth", depth, "--tactile", tactile, "--method", "convex-hull",
+                          "--out", out, "--report", rep)
+    assert rc == 0, err
+    assert err == ""
+    mesh = trimesh.load(out)
+    assert len(mesh.faces) > 100 and mesh.is_watertight
+    report = json.loads(rep.read_text())
+    assert report["method"] == "convex-hull"
+    assert report["mesh"]["faces"] == len(mesh.faces)
+    assert report["timings_s"]["total"] > 0
+    assert report["grid"]["dim"] == 40
+    assert "wrote" in stdout
+
+
+def test_complete_with_a_network(tmp_path, clouds, capsys, monkeypatch):
+    from visuotactile.completion import cnn
+
+    monkeypatch.setattr(cnn, "_load", lambda name, mtime: DilateBehind())
+    out = tmp_path / "mesh.obj"
+    rc, _, err = run(capsys, "--depth", clouds[0], "--tactile", clouds[1], "--model", "stand-in",
+                     "--out", out)
+    assert rc == 0, err
+    assert len(trimesh.load(out, force="mesh").faces) > 0
+
+
+def test_warnings_go_to_stderr(tmp_path, sphere_view, capsys):
+    depth = np.vstack([sphere_view.depth, np.full((3, 3), np.nan)])
+    np.save(tmp_path / "d.npy", depth)
+    rc, _, err = run(capsys, "--depth", tmp_path / "d.npy", "--method", "partial",
+                     "--out", tmp_path / "m.stl")
+    assert rc == 0
+    assert err.strip() == (f"visuotactile complete: warning: dropped 3 of {len(depth)} depth "
+                           "points that are not finite")
+
+
+def _bad_inputs(tmp_path, sphere_view):
+    """case -> (command-line arguments, a fragment the error message must contain)."""
+    d = tmp_path
+    np.save(d / "empty.npy", np.zeros((0, 3)))
+    np.save(d / "nan.npy", np.full((100, 3), np.nan))
+    np.save(d / "one.npy", sphere_view.depth[:1])
+    np.save(d / "mm.npy", sphere_view.depth * 1000.0)
+    np.save(d / "ok.npy", sphere_view.depth)
+    np.save(d / "far.npy", sphere_view.tactile + [0.0, 0.0, 1.0])
+    (d / "junk.ply").write_bytes(b"\x00\x01 not a ply file")
+    return {
+        "empty": (["--depth", d / "empty.npy"], "0 finite points"),
+        "all-nan": (["--depth", d / "nan.npy"], "0 finite points"),
+        "one point": (["--depth", d / "one.npy"], "1 finite points; need at least 10"),
+        "millimetres": (["--depth", d / "mm.npy"], "millimetres"),
+        "touch outside": (["--depth", d / "ok.npy", "--tactile", d / "far.npy"], "outside"),
+        "unreadable": (["--depth", d / "junk.ply"], "junk.ply"),
+        "missing": (["--depth", d / "nowhere.npy"], "nowhere.npy"),
+        "bad method": (["--depth", d / "ok.npy", "--method", "magic"], "magic"),
+        "model for a baseline": (["--depth", d / "ok.npy", "--method", "gpis", "--model", "x.pt"],
+                                 "--model"),
+    }
+
+
+@pytest.mark.parametrize("case", ["empty", "all-nan", "one point", "millimetres", "touch outside",
+                                  "unreadable", "missing", "bad method", "model for a baseline"])
+def test_bad_input_is_one_line_exit_2_and_no_file(tmp_path, sphere_view, capsys, case):
+    argv, fragment = _bad_inputs(tmp_path, sphere_view)[case]
+    out, rep = tmp_path / "out" / "mesh.ply", tmp_path / "out" / "report.json"
+    if "--method" not in argv:
+        argv = argv + ["--method", "partial"]
+    rc, stdout, err = run(capsys, *argv, "--out", out, "--report", rep)
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("visuotactile complete: error: ")
+    assert fragment in lines[0]
+    assert "Traceback" not in err
+    assert not out.exists() and not rep.exists()
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_unknown_output_format_is_refused_before_any_work(tmp_path, clouds, capsys):
+    rc, _, err = run(capsys, "--depth", clouds[0], "--method", "partial", "--out", tmp_path / "m.gltf")
+    assert rc == 2 and "unknown mesh extension '.gltf'" in err
+    assert not (tmp_path / "m.gltf").exists()
