@@ -128,6 +128,24 @@ def build_parser() -> argparse.ArgumentParser:
                    help="skip the MuJoCo lift test (Table V's lift success)")
     g.set_defaults(func=_dispatch("grasping.evaluate"))
 
+    # ---------------------------------------------------------------- experiment
+    p = sub.add_parser("experiment", help="reproduce one of the paper's experiments")
+    esub = p.add_subparsers(dest="experiment_command", metavar="NAME")
+    esub.required = True
+    e = esub.add_parser("shapes", help="Section IV: touch only, depth only, depth and touch "
+                                       "on the geometric-shapes set")
+    e.add_argument("--out", required=True, help="folder for the dataset, networks and results")
+    e.add_argument("--shapes", type=int, default=300)
+    e.add_argument("--views-per-mesh", type=int, default=20)
+    e.add_argument("--steps", type=int, default=600)
+    e.add_argument("--lr", type=float, default=1e-3)
+    e.add_argument("--arch", default=None)
+    e.add_argument("--width", type=float, default=None)
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--workers", type=int, default=2)
+    e.add_argument("--threads", type=int, default=None)
+    e.set_defaults(func=_dispatch("experiments.shapes"))
+
     return parser
 
 

@@ -1,0 +1,47 @@
+import json
+
+import h5py
+import numpy as np
+import pytest
+
+from visuotactile.cli import main
+from visuotactile.dataset.build import BuildConfig, build_dataset, mesh_specs
+from visuotactile.experiments.grid_scores import split_jaccard
+from visuotactile.grid import unpack
+
+
+class DepthIsTheAnswer:
+    """A stand-in network that predicts exactly the observed depth voxels."""
+    input_mode, channels = "depth", "merged"
+
+    def predict_proba(self, x):
+        return x[:, 0]
+
+
+def test_split_jaccard_matches_a_direct_computation(tmp_path):
+    data = tmp_path / "s.h5"
+    build_dataset(mesh_specs(shapes=4), data,
+                  BuildConfig(source="s", views_per_mesh=3, holdout_meshes=0.25), workers=1)
+    got = split_jaccard(DepthIsTheAnswer(), data, "train")
+    with h5py.File(data, "r") as f:
+        rows = np.flatnonzero(f["views/split"][:] == 0)
+        want = []
+        for r in rows:
+            d, t = unpack(f["views/depth"][r]), unpack(f["views/truth"][r])
+            want.append((d & t).sum() / (d | t).sum())
+    assert got["n"] == len(rows)
+    assert got["jaccard"] == pytest.approx(np.mean(want))
+    assert 0.02 < got["jaccard"] < 0.5       # the visible surface is a small part of a solid
+
+
+def test_shapes_experiment_command_runs_end_to_end(tmp_path, capsys):
+    out = tmp_path / "shapes"
+    rc = main(["experiment", "shapes", "--out", str(out), "--shapes", "5", "--views-per-mesh", "2",
+               "--steps", "2", "--width", "0.25", "--workers", "1", "--threads", "1"])
+    assert rc == 0
+    res = json.loads((out / "shapes_results.json").read_text())
+    assert set(res["results"]) == {"tactile", "depth", "depth+tactile"}
+    for per_split in res["results"].values():
+        assert 0.0 <= per_split["holdout_mesh"]["jaccard"] <= 1.0
+    assert "| depth+tactile |" in (out / "shapes_results.md").read_text()
+    assert "holdout_mesh" in capsys.readouterr().out
