@@ -36,11 +36,11 @@ import numpy as np
 import torch
 import torch.distributed as dist
 import torch.nn.functional as F
-from torch.utils.data import DataLoader, Dataset, Sampler, Subset
+from torch.utils.data import DataLoader, Sampler, Subset
 
 from .errors import InputError
 from .models import ARCHITECTURES, DEFAULT_ARCH, build_model, in_channels
-from .models.checkpoint import load_checkpoint, save_checkpoint
+from .models.checkpoint import GRID_CONVENTION, load_checkpoint, save_checkpoint
 from .models.inputs import check_input_spec
 
 __all__ = ["train", "run_cli", "TrainResult", "SPLITS", "LOG_COLUMNS", "run_paths"]
@@ -124,6 +124,10 @@ def _open_splits(data, inputs: str, channels: str, touch_augment: bool, seed: in
         sets = {s: TripletDataset(path, s, inputs=inputs, channels=channels,
                                   touch_augment=touch_augment and s == "train", seed=seed)
                 for s in SPLITS}
+        grid = sets["train"].config.get("grid", GRID_CONVENTION)
+        if grid != GRID_CONVENTION:
+            raise InputError(f"{path} was built on grid convention {grid}; the networks here "
+                             f"read {GRID_CONVENTION} (REFERENCE.md section 2)")
     else:
         sets = dict(data)
         unknown = set(sets) - set(SPLITS)
@@ -333,7 +337,9 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
                 print(f"visuotactile train: {msg}", file=sys.stderr, flush=True)
     if threads is None and dev.type == "cpu":
         local_world = int(os.environ.get("LOCAL_WORLD_SIZE", "1"))
-        threads = max(1, len(os.sched_getaffinity(0)) // local_world)
+        cores = (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                 else os.cpu_count() or 1)
+        threads = max(1, cores // local_world)
     if threads is not None:
         if threads < 1:
             raise InputError(f"threads must be a positive integer; got {threads}")

@@ -25,7 +25,8 @@ from ..grid import VoxelGrid
 from ..sensing.observation import Observation
 
 __all__ = ["SimulatedView", "simulate_views", "score_completion", "evaluate_objects",
-           "summarize", "markdown_table", "write_json", "run_cli", "ALL_METHODS"]
+           "summarize", "markdown_table", "write_json", "write_text", "parse_methods",
+           "run_cli", "ALL_METHODS"]
 
 ALL_METHODS = ("cnn", "depth-cnn", "partial", "convex-hull", "gpis")
 METRICS = ("jaccard_40", "jaccard_80", "hausdorff_mm", "chamfer_mm")
@@ -308,24 +309,22 @@ def report(result: dict, out_json, figures: bool = True, title: str = "") -> dic
     return {"markdown": md, "paths": paths}
 
 
-def run_cli(args) -> int:
-    """``visuotactile evaluate``."""
-    from ..objects.folder import load_mesh, list_meshes
-
-    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+def parse_methods(text: str) -> list:
+    """The method names of a ``--methods a,b,c`` option."""
+    methods = [m.strip() for m in text.split(",") if m.strip()]
     if not methods:
         raise InputError("--methods is empty; expected a comma-separated list such as cnn,gpis")
+    return methods
+
+
+def run_cli(args) -> int:
+    """``visuotactile evaluate``."""
+    from ..objects.folder import load_mesh_folder
+
+    methods = parse_methods(args.methods)
     if args.views < 1:
         raise InputError(f"--views must be at least 1; got {args.views}")
-    sources = list_meshes(args.meshes)
-    objects = []
-    for s in sources:
-        try:
-            objects.append((s.name, load_mesh(s)))
-        except InputError as exc:
-            print(f"skipping {s.name}: {exc}", file=sys.stderr)
-    if not objects:
-        raise InputError(f"no readable meshes in {args.meshes}")
+    objects = load_mesh_folder(args.meshes, skip_invalid=True)
     t0 = time.perf_counter()
     result = evaluate_objects(objects, views=args.views, seed=args.seed, methods=methods,
                               noise=args.noise, touch=args.touch,

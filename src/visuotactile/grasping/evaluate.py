@@ -264,25 +264,16 @@ def _partial_path(out: Path) -> Path:
 
 def run_cli(args) -> int:
     """``visuotactile grasp evaluate``."""
-    from ..experiments.evaluate import model_split_lookup, write_json, write_text
-    from ..objects.folder import list_meshes, load_mesh
+    from ..experiments.evaluate import model_split_lookup, parse_methods, write_json, write_text
+    from ..objects.folder import load_mesh_folder
 
-    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    if not methods:
-        raise InputError("--methods is empty; expected a comma-separated list such as cnn,gpis")
+    methods = parse_methods(args.methods)
     if args.views < 1:
         raise InputError(f"--views must be at least 1; got {args.views}")
     n_execute = getattr(args, "grasps", N_EXECUTE)
     n_directions = getattr(args, "directions", N_DIRECTIONS)
     lift = not getattr(args, "no_lift", False)
-    objects = []
-    for s in list_meshes(args.meshes):
-        try:
-            objects.append((s.name, load_mesh(s)))
-        except InputError as exc:
-            print(f"skipping {s.name}: {exc}", file=sys.stderr)
-    if not objects:
-        raise InputError(f"no readable meshes in {args.meshes}")
+    objects = load_mesh_folder(args.meshes, skip_invalid=True)
     out = Path(args.out)
     config = {"views": args.views, "seed": args.seed, "methods": methods, "n_execute": n_execute,
               "n_directions": n_directions, "lift": lift, "meshes": str(args.meshes)}
