@@ -102,9 +102,9 @@ def test_resume_continues_the_step_count_and_the_log(splits, tmp_path):
     straight = train(splits, tmp_path / "a" / "m.pt", steps=6, **kw)
 
     out = tmp_path / "b" / "m.pt"
-    # items read: 4 per step, and 4 for the evaluation of the training split at steps 2 and
-    # 4, so the 4 * 4 + 2 * 4 + 2nd read falls in step 5
-    broken = dict(splits, train=Interrupting(splits["train"], at=4 * 4 + 2 * 4 + 2))
+    # items read: all 24 to initialise the output prior, 4 per step, and 4 for the evaluation
+    # of the training split at steps 2 and 4, so the 24 + 4 * 4 + 2 * 4 + 2nd falls in step 5
+    broken = dict(splits, train=Interrupting(splits["train"], at=24 + 4 * 4 + 2 * 4 + 2))
     with pytest.raises(KeyboardInterrupt):
         train(broken, out, steps=6, **kw)
     _, last, log = run_paths(out)
@@ -192,7 +192,10 @@ def write_triplet_file(path, n_per_split=(12, 4, 4)):
         for name, arr in (("depth", depth), ("tactile", touch), ("truth", truth)):
             v[name] = np.stack(arr)
         v["split"] = np.asarray(split, np.uint8)
-        v["mesh_index"] = np.arange(len(split), dtype=np.int32)
+        v["mesh_index"] = np.arange(len(split), dtype=np.int32)  # a mesh per view
+        m = f.create_group("meshes")
+        m["name"] = np.array([f"box{i}" for i in range(len(split))], dtype=h5py.string_dtype())
+        m["split"] = np.where(np.asarray(split) == 2, 2, 0).astype(np.uint8)
 
 
 def test_cli_trains_from_a_triplet_file(tmp_path, capsys):
@@ -207,6 +210,8 @@ def test_cli_trains_from_a_triplet_file(tmp_path, capsys):
     assert "best weights" in capsys.readouterr().out
     net = load_model(out)
     assert (net.input_mode, net.channels, net.in_channels) == ("depth", "separate", 2)
+    held = net.checkpoint_meta["mesh_splits"]["holdout_mesh"]
+    assert held == [f"box{i}" for i in range(16, 20)]  # the last 4 views' meshes
     assert len(read_log(run_paths(out)[2])) == 2 * 4
     rc = cli_main(["train", "--data", str(tmp_path / "nothing.h5"), "--out", str(out)])
     assert rc == 2 and "does not exist" in capsys.readouterr().err

@@ -20,6 +20,18 @@ Files, for ``--out DIR/NAME.pt``:
 Under ``torchrun`` the same command trains data-parallel (``DistributedDataParallel``; gloo
 on CPU, NCCL on CUDA): the batch of ``--batch-size`` grids is split over the processes, each
 evaluates a share of the evaluation sample, and only rank 0 writes files.
+
+Examples
+--------
+One process (all cores, or the GPU when there is one)::
+
+    visuotactile train --data views.h5 --inputs depth+tactile --out runs/cnn.pt
+
+Two processes on this machine; on several machines give torchrun ``--nnodes`` and a
+rendezvous address as usual (the resume file is read by rank 0 and sent to the others)::
+
+    torchrun --standalone --nproc_per_node 2 -m visuotactile.cli train \
+        --data views.h5 --inputs depth+tactile --out runs/cnn.pt
 """
 from __future__ import annotations
 
@@ -51,6 +63,8 @@ LOG_COLUMNS = ("step", "split", "loss", "jaccard", "wall_s", "lr")
 DEFAULT_EVAL_EVERY = 100
 #: batches of each split scored per evaluation (the original's 10)
 DEFAULT_EVAL_BATCHES = 10
+#: training views read to initialise a network's output prior (``init_output_prior``)
+PRIOR_SAMPLE = 256
 #: also write the resume file this often, so a killed run loses at most this much work
 RESUME_SAVE_SECONDS = 600.0
 
@@ -139,11 +153,29 @@ def _open_splits(data, inputs: str, channels: str, touch_augment: bool, seed: in
     return sets
 
 
+def _mesh_splits(path) -> dict:
+    """Names of a triplet file's training and holdout meshes, to keep with the weights (so
+    that an evaluation can tell which meshes a network never saw)."""
+    from .dataset.format import SPLIT_CODES, open_dataset
+
+    with open_dataset(path) as f:
+        names = [n.decode() if isinstance(n, bytes) else str(n) for n in f["meshes/name"][:]]
+        codes = f["meshes/split"][:]
+    return {"train_mesh": [n for n, c in zip(names, codes) if c == SPLIT_CODES["train"]],
+            "holdout_mesh": [n for n, c in zip(names, codes) if c == SPLIT_CODES["holdout_mesh"]]}
+
+
 def _eval_sample(n: int, size: int, seed: int, split_index: int) -> np.ndarray:
     # A fixed sample per split, the same at every evaluation, so that successive scores (and
     # the choice of the best checkpoint) differ by the network only, not by the draw.
     rng = np.random.default_rng((seed, 1 << 16, split_index))
     return np.sort(rng.choice(n, size=min(n, size), replace=False))
+
+
+def _mean_occupancy(ds, seed: int, size: int = PRIOR_SAMPLE) -> torch.Tensor:
+    """Per-voxel occupancy fraction of the targets of a seeded sample of ``ds``."""
+    idx = _eval_sample(len(ds), size, seed, len(SPLITS))
+    return torch.stack([torch.as_tensor(ds[int(i)][1], dtype=torch.float32) for i in idx]).mean(0)
 
 
 # ----------------------------------------------------------------------------- metrics
@@ -397,6 +429,8 @@ def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, ev
             torch.cuda.set_rng_state(tr["rng_cuda"])
         start, wall0, best = int(tr["step"]), float(tr["wall_s"]), dict(tr["best"])
         log(f"resuming from {last_path} at step {start} of {steps}")
+    else:
+        net.init_output_prior(_mean_occupancy(sets["train"], seed).to(dev))
     if rank == 0:
         out_path.parent.mkdir(parents=True, exist_ok=True)
         _write_log(log_path, _read_log(log_path, start) if state is not None else [])
@@ -424,10 +458,13 @@ def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, ev
                 "optimizer": opt.state_dict(), "rng_cpu": torch.get_rng_state(),
                 "rng_cuda": torch.cuda.get_rng_state() if dev.type == "cuda" else None}
 
+    from_file = isinstance(data, (str, os.PathLike))
+    mesh_splits = _mesh_splits(data) if from_file else None
+
     def meta(step, metrics):
         return {"step": step, "metrics": metrics, "config": config, "holdout": holdout,
-                "world_size": world, "data": str(data) if isinstance(data, (str, os.PathLike))
-                else None}
+                "world_size": world, "data": str(data) if from_file else None,
+                "mesh_splits": mesh_splits}
 
     if start >= steps:
         log(f"{last_path} is already at step {start} (asked for {steps}); nothing to do")

@@ -28,6 +28,7 @@ def _trained_like(arch="vtnet", c=2, **hp):
 def test_round_trip_records_everything(tmp_path):
     net = _trained_like(c=2, width=0.25)
     path = save_checkpoint(tmp_path / "m.pt", net, {"step": 120, "metrics": {"train": {"jaccard": 0.5}}})
+    assert path.stat().st_mode & 0o044  # readable by others, as a shipped file must be
     rec = load_checkpoint(path)
     assert rec["arch"] == "vtnet" and rec["hparams"]["width"] == 0.25
     assert rec["input_mode"] == "depth" and rec["channels"] == "separate"
@@ -87,3 +88,15 @@ def test_missing_shipped_weights_name_the_file_and_the_command(tmp_path, monkeyp
     net.set_input_spec("depth+tactile", "merged")
     save_checkpoint(tmp_path / "cnn.pt", net, half=True)
     assert load_model("cnn").input_mode == "depth+tactile"
+
+
+def test_checkpoints_from_before_an_added_hyper_parameter_still_load(tmp_path):
+    # VTNet gained ``prior``; a checkpoint written before records no such key and no weights
+    old = _trained_like(c=1, width=0.25, prior=False)
+    path = save_checkpoint(tmp_path / "old.pt", old)
+    rec = torch.load(path, weights_only=True)
+    del rec["hparams"]["prior"]
+    torch.save(rec, path)
+    back = load_model(path)
+    assert back.prior is None and back.hparams["prior"] is False
+    np.testing.assert_array_equal(back.predict_proba(_x()), old.predict_proba(_x()))

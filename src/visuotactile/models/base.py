@@ -42,6 +42,9 @@ class CompletionNet(nn.Module):
     arch: str = ""
     #: training steps the trainer runs when none are asked for
     default_steps: int = 10_000
+    #: hyper-parameters added after checkpoints were first written -> the value that
+    #: rebuilds those older networks (see :func:`.registry.rebuild_model`)
+    added_hparams: dict = {}
 
     def __init__(self, in_channels: int = 1):
         super().__init__()
@@ -60,6 +63,18 @@ class CompletionNet(nn.Module):
             raise InputError(f"channel layout {channels!r} needs {want} input channel(s); "
                              f"this {self.arch} network has {self.in_channels}")
         self.input_mode, self.channels = input_mode, channels
+
+    def init_output_prior(self, occupancy: torch.Tensor) -> None:
+        """Adapt the initial output to the training data's mean occupancy per voxel.
+
+        Parameters
+        ----------
+        occupancy : (40, 40, 40) float tensor
+            Fraction of training grids in which each voxel is occupied.
+
+        The trainer calls it once, before the first step of a fresh run. The default does
+        nothing: an architecture with a published initialisation keeps it.
+        """
 
     def num_parameters(self) -> int:
         """Number of trainable parameters."""

@@ -29,7 +29,7 @@ from .. import __version__
 from ..errors import InputError
 from ..grid import ANCHOR, FILL_FRACTION, GRID_DIM
 from .base import CompletionNet
-from .registry import ARCHITECTURES, build_model
+from .registry import ARCHITECTURES, rebuild_model
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "GRID_CONVENTION", "WEIGHTS_DIR", "SHIPPED",
            "save_checkpoint", "load_checkpoint", "model_from_checkpoint", "load_model",
@@ -51,6 +51,10 @@ def _atomic_torch_save(obj, path: Path) -> None:
     try:
         with os.fdopen(fd, "wb") as fh:
             torch.save(obj, fh)
+        # mkstemp makes the file private (0600); give it the permissions a plain open would
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -161,7 +165,7 @@ def model_from_checkpoint(record: dict, device="cpu", source: str = "checkpoint"
     if arch not in ARCHITECTURES:
         raise InputError(f"{source} holds architecture {arch!r}, which this version does not "
                          f"know; known: {', '.join(sorted(ARCHITECTURES))}")
-    model = build_model(arch, int(record["in_channels"]), **record["hparams"])
+    model = rebuild_model(arch, int(record["in_channels"]), record["hparams"])
     state = {k: v.float() if v.is_floating_point() else v
              for k, v in record["state_dict"].items()}
     mine = model.state_dict()

@@ -12,7 +12,7 @@ from .base import CompletionNet
 from .varley2017 import Varley2017
 from .vtnet import VTNet
 
-__all__ = ["ARCHITECTURES", "DEFAULT_ARCH", "build_model"]
+__all__ = ["ARCHITECTURES", "DEFAULT_ARCH", "build_model", "rebuild_model"]
 
 #: registry name -> architecture class
 ARCHITECTURES = {cls.arch: cls for cls in (Varley2017, VTNet)}
@@ -52,3 +52,15 @@ def build_model(arch: str = DEFAULT_ARCH, in_channels: int = 1, **hparams) -> Co
         raise InputError(f"bad hyper-parameters {hparams} for {arch} ({exc}); it takes "
                          f"{', '.join(known)}") from None
     return cls(in_channels=in_channels, **hparams)
+
+
+def rebuild_model(arch: str, in_channels: int, hparams: dict) -> CompletionNet:
+    """The network a checkpoint's ``arch`` and ``hparams`` describe.
+
+    A hyper-parameter added to an architecture after some checkpoints were written is
+    missing from theirs; the architecture's ``added_hparams`` gives the value that rebuilds
+    those networks as they were, so old checkpoints keep loading.
+    """
+    cls = ARCHITECTURES.get(arch)
+    old = getattr(cls, "added_hparams", {}) if cls is not None else {}
+    return build_model(arch, in_channels, **{**old, **hparams})

@@ -42,9 +42,10 @@ __all__ = ["VTNet"]
 
 #: channels at 20^3, 10^3 and 5^3 for width 1
 BASE_CHANNELS = (32, 64, 128)
-#: a prior occupancy fraction for the output bias; grids are mostly empty, and starting the
-#: logits near the data's mean (rather than at p = 0.5) spares the first steps from
-#: unlearning a wrong prior (Lin et al. 2017, "Focal loss", Sec. 4.1)
+#: the occupancy the output starts at before the trainer reads the data's own
+#: (:meth:`VTNet.init_output_prior`); grids are mostly empty, and starting the logits near the
+#: data's mean rather than at p = 0.5 spares the first steps from unlearning a wrong prior
+#: (Lin et al. 2017, "Focal loss for dense object detection", Sec. 4.1)
 PRIOR_OCCUPANCY = 0.1
 
 
@@ -81,12 +82,18 @@ class VTNet(CompletionNet):
         ablations).
     heads : int
         Attention heads; must divide the bottleneck channels.
+    prior : bool
+        Add a learned per-voxel logit offset, initialised from the training data
+        (:meth:`init_output_prior`). Networks saved before it existed have none.
     """
 
     arch = "vtnet"
     default_steps = 6_000
 
-    def __init__(self, in_channels: int = 1, width: float = 1.0, layers: int = 2, heads: int = 4):
+    added_hparams = {"prior": False}
+
+    def __init__(self, in_channels: int = 1, width: float = 1.0, layers: int = 2, heads: int = 4,
+                 prior: bool = True):
         super().__init__(in_channels)
         if not width > 0:
             raise InputError(f"width factor must be positive; got {width}")
@@ -94,7 +101,8 @@ class VTNet(CompletionNet):
         c3 = int(math.ceil(c3 / heads) * heads)  # attention needs heads | channels
         if layers < 0 or heads < 1:
             raise InputError(f"need layers >= 0 and heads >= 1; got layers={layers}, heads={heads}")
-        self.hparams = {"width": float(width), "layers": int(layers), "heads": int(heads)}
+        self.hparams = {"width": float(width), "layers": int(layers), "heads": int(heads),
+                        "prior": bool(prior)}
         cells = (GRID_DIM // 8) ** 3
 
         self.stem = _conv(in_channels, c1, kernel=4, stride=2)       # 40 -> 20
@@ -112,6 +120,10 @@ class VTNet(CompletionNet):
         self.up1 = _up(c2, c1)                                        # 10 -> 20
         self.dec1 = _conv(c1, c1)
         self.head = nn.Conv3d(c1, 8, 1)                               # 20 -> 40, 2^3 children
+        # A per-voxel logit offset: the grid is centred on the object (REFERENCE.md section 2),
+        # so where occupancy is likely depends on the voxel, which convolutions alone (shift
+        # invariant) cannot express but Varley et al.'s per-voxel output layer can.
+        self.prior = nn.Parameter(torch.zeros((GRID_DIM,) * 3)) if prior else None
         self.reset_parameters()
 
     def reset_parameters(self) -> None:
@@ -123,7 +135,29 @@ class VTNet(CompletionNet):
                     nn.init.zeros_(m.bias)
         nn.init.normal_(self.position, std=0.02)
         nn.init.xavier_normal_(self.head.weight)
-        nn.init.constant_(self.head.bias, math.log(PRIOR_OCCUPANCY / (1 - PRIOR_OCCUPANCY)))
+        logit = math.log(PRIOR_OCCUPANCY / (1 - PRIOR_OCCUPANCY))
+        if self.prior is None:
+            nn.init.constant_(self.head.bias, logit)
+        else:
+            nn.init.zeros_(self.head.bias)
+            nn.init.constant_(self.prior, logit)
+
+    @torch.no_grad()
+    def init_output_prior(self, occupancy: torch.Tensor) -> None:
+        """Start the per-voxel offset at the logit of the training data's mean occupancy.
+
+        A data-dependent initialisation (Kraehenbuehl et al. 2016, "Data-dependent
+        initializations of convolutional neural networks"): Adam moves a parameter by about
+        the learning rate per step, so at the paper's 1e-4 a voxel's offset would need
+        thousands of steps to travel the few units of logit between the empty fringe and
+        the always-occupied centre; read off the data, it starts there.
+        """
+        p = occupancy.to(self.head.bias).clamp(0.01, 0.99)
+        if self.prior is None:  # one offset for all voxels: the overall mean
+            p = p.mean().expand_as(self.head.bias)
+            self.head.bias.copy_(torch.log(p / (1 - p)))
+        else:
+            self.prior.copy_(torch.log(p / (1 - p)))
 
     def forward(self, x):
         s1 = self.enc1(self.stem(x))
@@ -134,4 +168,5 @@ class VTNet(CompletionNet):
         h = self.context(tokens).transpose(1, 2).reshape(b, c, *cells)
         h = self.dec2(self.up2(h) + s2)
         h = self.dec1(self.up1(h) + s1)
-        return _shuffle_up(self.head(h))
+        out = _shuffle_up(self.head(h))
+        return out if self.prior is None else out + self.prior

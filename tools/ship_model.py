@@ -1,0 +1,105 @@
+"""Ship a trained network: float16 weights in the package and a model card beside them.
+
+Maintainers run this after ``visuotactile train``; users never need it.  It
+
+1. loads the best checkpoint a training run wrote,
+2. records which meshes of the training data were trained on and which were held out
+   (``meta["mesh_splits"]``; ``visuotactile evaluate`` labels its rows with it),
+3. stores the weights as float16 in ``src/visuotactile/models/weights/NAME.pt``,
+4. scores the shipped file (as users will load it) on every split of the data, 40^3 Jaccard,
+5. writes ``NAME.md``: the exact commands, the data, steps, wall time and the scores.
+
+Usage::
+
+    python tools/ship_model.py --name cnn --run runs/cnn.pt --data ycb+procedural.h5 \\
+        --command "visuotactile train ..." [--max-views 1500]
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from visuotactile.dataset.format import open_dataset, read_config
+from visuotactile.experiments.grid_scores import split_scores
+from visuotactile.models import load_model, save_checkpoint
+from visuotactile.models.checkpoint import shipped_weights
+
+
+def mesh_splits(data) -> dict:
+    """Names of the meshes whose views were trained on, and of those held out."""
+    with open_dataset(data) as f:
+        names = f["meshes/name"][:].astype(str)
+        split = f["meshes/split"][:]
+    return {"train_mesh": sorted(names[split == 0].tolist()),
+            "holdout_mesh": sorted(names[split == 2].tolist())}
+
+
+def training_log(run: Path):
+    log = run.with_name(run.stem + ".log.csv")
+    if not log.exists():
+        return []
+    with open(log) as f:
+        return list(csv.DictReader(f))
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--name", required=True, choices=["cnn", "depth-cnn"])
+    p.add_argument("--run", required=True, help="best checkpoint written by visuotactile train")
+    p.add_argument("--data", required=True, help="the triplet file it was trained on")
+    p.add_argument("--command", required=True, help="the exact training command, for the card")
+    p.add_argument("--data-commands", default="", help="the commands that built the data")
+    p.add_argument("--max-views", type=int, default=1500, help="views scored per split")
+    args = p.parse_args(argv)
+
+    run = Path(args.run)
+    net = load_model(run)
+    meta = dict(net.checkpoint_meta)
+    meta["mesh_splits"] = mesh_splits(args.data)
+    rows = training_log(run)
+    wall = max((float(r["wall_s"]) for r in rows), default=float("nan"))
+    last_step = max((int(r["step"]) for r in rows), default=meta.get("step", 0))
+    meta["training_wall_s"] = wall
+    meta["training_steps_run"] = last_step
+    out = shipped_weights(args.name)
+    save_checkpoint(out, net, meta, half=True)
+
+    scores = split_scores(str(out), args.data, max_views=args.max_views)
+    with open_dataset(args.data) as f:
+        data_config = read_config(f)
+        n_views = {s: int((f["views/split"][:] == c).sum()) for c, s in enumerate(
+            ("train", "holdout_view", "holdout_mesh"))}
+    card = [f"# Model card: `{args.name}`", "",
+            f"- method: `{args.name}` ({'depth and touch' if net.input_mode != 'depth' else 'depth only'}"
+            f" input, {net.channels} channels)",
+            f"- architecture: `{net.arch}` {json.dumps(net.hparams)}, "
+            f"{sum(p.numel() for p in net.parameters()):,} parameters, stored as float16 "
+            f"({out.stat().st_size / 2**20:.1f} MB)",
+            f"- trained with: `{args.command}`",
+            f"- data: `{args.data}` built by: {args.data_commands or json.dumps(data_config)}",
+            f"- data views per split: {json.dumps(n_views)}",
+            f"- steps: best holdout Jaccard at step {meta.get('step')} of {last_step} run "
+            f"(batch 32, {meta.get('config', {}).get('lr')} learning rate)",
+            f"- training wall time: {wall / 60:.0f} min on the 2-core CPU development machine, "
+            "shared with other jobs",
+            f"- package version: {net.checkpoint_meta.get('version', '')}",
+            "", "## 40^3 Jaccard of the shipped file (output >= 0.5 against the truth)", "",
+            "| split | views scored | Jaccard | std |", "|---|---|---|---|"]
+    for split, r in scores.items():
+        card.append(f"| {split} | {r['n']} | {r['jaccard']:.3f} | {r['jaccard_std']:.3f} |")
+    card += ["", f"Scored with `python tools/ship_model.py` (at most {args.max_views} evenly "
+             "spaced views per split, the stored touches).", "",
+             "Meshes held out of training (never seen): "
+             + ", ".join(meta["mesh_splits"]["holdout_mesh"]) + ".", ""]
+    out.with_suffix(".md").write_text("\n".join(card))
+    print("\n".join(card))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
