@@ -27,7 +27,7 @@ import numpy as np
 from visuotactile.dataset.format import open_dataset, read_config
 from visuotactile.experiments.grid_scores import split_scores
 from visuotactile.models import load_model, save_checkpoint
-from visuotactile.models.checkpoint import shipped_weights
+from visuotactile.models.checkpoint import load_checkpoint, shipped_weights
 
 
 def mesh_splits(data) -> dict:
@@ -59,6 +59,7 @@ def main(argv=None) -> int:
 
     run = Path(args.run)
     net = load_model(run)
+    version = load_checkpoint(run).get("version", "")
     meta = dict(net.checkpoint_meta)
     meta["mesh_splits"] = mesh_splits(args.data)
     rows = training_log(run)
@@ -87,7 +88,7 @@ def main(argv=None) -> int:
             f"(batch 32, {meta.get('config', {}).get('lr')} learning rate)",
             f"- training wall time: {wall / 60:.0f} min on the 2-core CPU development machine, "
             "shared with other jobs",
-            f"- package version: {net.checkpoint_meta.get('version', '')}",
+            f"- package version: {version}",
             "", "## 40^3 Jaccard of the shipped file (output >= 0.5 against the truth)", "",
             "| split | views scored | Jaccard | std |", "|---|---|---|---|"]
     for split, r in scores.items():
