@@ -76,7 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--arch", default=None, help="architecture name (default: the project's own)")
     p.add_argument("--steps", type=int, default=None)
     p.add_argument("--batch-size", type=int, default=32)
-    p.add_argument("--lr", type=float, default=1e-4)
+    p.add_argument("--lr", type=float, default=None,
+                   help="Adam's learning rate (default: the architecture's; 1e-4, the paper's, "
+                        "for varley2017)")
     p.add_argument("--eval-every", type=int, default=None)
     p.add_argument("--channels", choices=["merged", "separate"], default="merged",
                    help="one merged occupancy channel (the paper) or depth and touch as two channels")

@@ -1,8 +1,8 @@
 """Training a completion network: ``visuotactile train``.
 
 The schedule is the paper's (Watkins-Valls et al. 2019, Sec. III-B, after Varley et al. 2017;
-REFERENCE.md section 4): voxel-wise binary cross-entropy, Adam with lr 1e-4 and default
-betas, batch 32, batches drawn at random *with replacement* and training counted in steps;
+REFERENCE.md section 4): voxel-wise binary cross-entropy, Adam with default betas at the
+architecture's learning rate (the paper's 1e-4 for its own network), batch 32, batches drawn at random *with replacement* and training counted in steps;
 every ``eval_every`` steps (the original's 100-batch "epoch") the network is scored on a fixed
 sample of each split (cross-entropy and Jaccard of the output thresholded at 0.5), and the
 weights with the best holdout Jaccard are kept.
@@ -50,6 +50,7 @@ import torch.distributed as dist
 import torch.nn.functional as F
 from torch.utils.data import DataLoader, Sampler, Subset
 
+from .dataset.format import SPLITS
 from .errors import InputError
 from .models import ARCHITECTURES, DEFAULT_ARCH, build_model, in_channels
 from .models.checkpoint import GRID_CONVENTION, load_checkpoint, save_checkpoint
@@ -57,7 +58,6 @@ from .models.inputs import check_input_spec
 
 __all__ = ["train", "run_cli", "TrainResult", "SPLITS", "LOG_COLUMNS", "run_paths"]
 
-SPLITS = ("train", "holdout_view", "holdout_mesh")
 LOG_COLUMNS = ("step", "split", "loss", "jaccard", "wall_s", "lr")
 #: the original's "epoch": 100 random batches between evaluations
 DEFAULT_EVAL_EVERY = 100
@@ -149,7 +149,7 @@ def _open_splits(data, inputs: str, channels: str, touch_augment: bool, seed: in
             raise InputError(f"unknown split(s) {sorted(unknown)}; expected {', '.join(SPLITS)}")
     sets = {s: d for s, d in sets.items() if len(d) > 0}
     if "train" not in sets:
-        raise InputError(f"the dataset has no training views; need at least one in split 'train'")
+        raise InputError("the dataset has no training views; need at least one in split 'train'")
     return sets
 
 
@@ -290,7 +290,7 @@ def _append_log(path: Path, rows: list[dict]) -> None:
 # ----------------------------------------------------------------------------- train
 def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
           arch: str | None = None, hparams: dict | None = None, steps: int | None = None,
-          batch_size: int = 32, lr: float = 1e-4, eval_every: int | None = None,
+          batch_size: int = 32, lr: float | None = None, eval_every: int | None = None,
           eval_batches: int = DEFAULT_EVAL_BATCHES, touch_augment: bool = False, seed: int = 0,
           device=None, threads: int | None = None, workers: int | None = None,
           progress: bool | None = None, log=None) -> TrainResult:
@@ -313,9 +313,12 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
         The architecture's keyword arguments (e.g. ``{"width": 0.5}``).
     steps : int, optional
         Optimizer steps in all (default: the architecture's ``default_steps``).
-    batch_size, lr
-        The paper's 32 and 1e-4 by default; under torchrun the batch is split over the
-        processes and must divide evenly.
+    batch_size : int
+        The paper's 32 by default; under torchrun the batch is split over the processes and
+        must divide evenly.
+    lr : float, optional
+        Adam's learning rate (default: the architecture's ``default_lr``: the paper's 1e-4
+        for ``varley2017``, 1e-3 for ``vtnet``).
     eval_every : int, optional
         Steps between evaluations (default 100, the original's epoch).
     eval_batches : int
@@ -348,6 +351,7 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
         raise InputError(f"unknown architecture {arch!r}; expected one of "
                          f"{', '.join(sorted(ARCHITECTURES))}")
     steps = ARCHITECTURES[arch].default_steps if steps is None else int(steps)
+    lr = ARCHITECTURES[arch].default_lr if lr is None else float(lr)
     eval_every = DEFAULT_EVAL_EVERY if eval_every is None else int(eval_every)
     for name, v in (("steps", steps), ("batch size", batch_size), ("eval_every", eval_every),
                     ("eval_batches", eval_batches)):

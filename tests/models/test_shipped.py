@@ -38,5 +38,6 @@ def test_shipped_cnn_beats_depth_cnn_on_holdout_meshes(holdout_set):
     depth = split_jaccard("depth-cnn", holdout_set, "train")
     assert touch["n"] == depth["n"] >= 80
     # the standard error of the difference of two means over ~90 views is about 0.02
+    print(f"fresh holdout views: cnn {touch}, depth-cnn {depth}")
     assert touch["jaccard"] > depth["jaccard"] + 0.02, (touch, depth)
     assert touch["jaccard"] > 0.5

@@ -60,3 +60,12 @@ def test_he_and_glorot_initialisation():
     assert net.out.weight.std().item() == pytest.approx(np.sqrt(2 / (2500 + 64000)), rel=0.03)
     for m in (conv2, net.hidden, net.out):
         assert torch.count_nonzero(m.bias) == 0
+
+
+@pytest.mark.slow
+def test_full_size_forward():
+    # 1.7 GB of weights and about 23 GFLOP: run with -m slow
+    net = build_model("varley2017", 1)
+    with torch.no_grad():
+        y = net(torch.zeros(1, 1, 40, 40, 40))
+    assert y.shape == (1, 40, 40, 40) and torch.isfinite(y).all()

@@ -42,6 +42,8 @@ class CompletionNet(nn.Module):
     arch: str = ""
     #: training steps the trainer runs when none are asked for
     default_steps: int = 10_000
+    #: Adam's learning rate when none is asked for (the paper's)
+    default_lr: float = 1e-4
     #: hyper-parameters added after checkpoints were first written -> the value that
     #: rebuilds those older networks (see :func:`.registry.rebuild_model`)
     added_hparams: dict = {}
