@@ -31,6 +31,7 @@ import numpy as np
 from .. import __version__
 from ..errors import InputError
 from ..grid import ANCHOR, FILL_FRACTION, GRID_DIM, VoxelGrid, pack
+from ..io import atomic_write
 from .format import FORMAT_VERSION, SPLIT_CODES
 
 log = logging.getLogger(__name__)
@@ -253,10 +254,8 @@ def _save_part(parts: Path, index: int, spec: MeshSpec, result: dict) -> None:
     arrays = {k: v for k, v in result.items() if isinstance(v, np.ndarray)}
     meta = {"name": spec.name, "status": result["status"], "timing": result["timing"],
             "n_rendered": result["n_rendered"]}
-    tmp = parts / f".{index:06d}.tmp.npz"
-    with open(tmp, "wb") as fh:
+    with atomic_write(parts / f"{index:06d}.npz", "wb") as fh:
         np.savez(fh, meta=np.asarray(json.dumps(meta)), **arrays)
-    os.replace(tmp, parts / f"{index:06d}.npz")
 
 
 def _load_part(parts: Path, index: int):

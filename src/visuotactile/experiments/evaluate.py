@@ -10,7 +10,6 @@ this over any folder of meshes; ``visuotactile demo`` over built-in procedural o
 from __future__ import annotations
 
 import json
-import os
 import statistics
 import sys
 import time
@@ -260,21 +259,20 @@ def _json_ready(result: dict) -> dict:
 
 def write_json(path, result: dict) -> Path:
     """Write a results dict as JSON atomically (temporary name, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w") as f:
+    from ..io import atomic_write
+
+    with atomic_write(path, "w") as f:
         json.dump(_json_ready(result), f, indent=1, allow_nan=True)
-    os.replace(tmp, path)
-    return path
+    return Path(path)
 
 
 def write_text(path, text: str) -> Path:
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-    return path
+    """Write text atomically."""
+    from ..io import atomic_write
+
+    with atomic_write(path, "w") as f:
+        f.write(text)
+    return Path(path)
 
 
 def model_split_lookup() -> dict:

@@ -5,7 +5,6 @@ from the viewer's side: +x to the right, +y down, +z (depth) away from the viewe
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -22,11 +21,11 @@ def _pyplot():
 
 def save_figure(fig, path) -> Path:
     """Save atomically (temporary name, then rename) and close the figure."""
+    from ..io import atomic_write
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    os.replace(tmp, path)
+    with atomic_write(path, "wb") as f:
+        fig.savefig(f, format=path.suffix.lstrip(".") or "png", dpi=110, bbox_inches="tight")
     _pyplot().close(fig)
     return path
 
