@@ -59,3 +59,26 @@ def test_evaluate_cli_rejects_unknown_method(tmp_path, capsys):
                  str(tmp_path / "r.json")]) == 2
     assert "unknown" in capsys.readouterr().err
     assert not (tmp_path / "r.json").exists()
+
+
+def test_evaluate_cli_resumes_from_finished_cases(tmp_path):
+    d = tmp_path / "meshes"
+    d.mkdir()
+    ball = trimesh.creation.icosphere(3, radius=0.04)
+    ball.export(d / "ball.stl")
+    out = tmp_path / "r.json"
+    view = simulate_views("ball", ball, 1, seed=[0, 0])[0].view
+    config = {"views": 1, "seed": 0, "methods": ["partial", "convex-hull"], "noise": "none",
+              "touch": "algorithm1", "meshes": str(d)}
+    marker = {"mesh": "ball", "view": view, "method": "partial", "split": "unseen_mesh",
+              "jaccard_40": 0.123, "jaccard_80": 0.456, "hausdorff_mm": 7.0,
+              "hausdorff_max_mm": 9.0, "chamfer_mm": 6.0, "time_s": 0.5}
+    partial = tmp_path / ".r.json.partial"
+    partial.write_text(json.dumps({"config": config, "cases": [marker]}))
+    assert main(["evaluate", "--meshes", str(d), "--views", "1", "--methods", "partial,convex-hull",
+                 "--out", str(out)]) == 0
+    res = json.loads(out.read_text())
+    reused = [c for c in res["cases"] if c["method"] == "partial"]
+    assert reused == [marker]                       # taken from the resume file, not recomputed
+    assert res["methods"]["convex-hull"]["n"] == 1  # the rest computed
+    assert not partial.exists()

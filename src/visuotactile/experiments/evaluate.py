@@ -149,7 +149,7 @@ def _split_of(name: str, split_lookup: dict) -> str:
 def evaluate_objects(objects, views: int = 3, seed: int = 0, methods=ALL_METHODS,
                      noise: str = "none", touch: str = "algorithm1", split_lookup=None,
                      progress: Optional[bool] = None, keep_completions: bool = False,
-                     method_options: Optional[dict] = None) -> dict:
+                     method_options: Optional[dict] = None, done=None, on_case=None) -> dict:
     """Complete simulated views of objects with every method and score them.
 
     Parameters
@@ -171,6 +171,11 @@ def evaluate_objects(objects, views: int = 3, seed: int = 0, methods=ALL_METHODS
         Also return the views and completions (for figures and writing meshes).
     method_options : dict, optional
         Method name -> keyword options for :func:`visuotactile.completion.complete`.
+    done : dict, optional
+        ``(mesh, view, method) -> case`` already computed (an interrupted run's, see
+        :mod:`.resume`); they are reused, not recomputed (nor kept for the figures).
+    on_case : callable, optional
+        Called with the list of cases after every view, e.g. to save them for resuming.
 
     Returns
     -------
@@ -189,6 +194,7 @@ def evaluate_objects(objects, views: int = 3, seed: int = 0, methods=ALL_METHODS
                          f"{', '.join(sorted(METHODS))}")
     split_lookup = split_lookup or {}
     method_options = method_options or {}
+    done = dict(done or {})
     objects = list(objects)
     if progress is None:
         progress = sys.stderr.isatty()
@@ -200,6 +206,10 @@ def evaluate_objects(objects, views: int = 3, seed: int = 0, methods=ALL_METHODS
                 kept_views.append(view)
             obs = view.observation
             for method in methods:
+                key = (name, view.view, method)
+                if key in done:
+                    cases.append(done[key])
+                    continue
                 touches = None if method == "depth-cnn" else obs.tactile
                 c = complete(obs.depth, touches, method=method, **method_options.get(method, {}))
                 row = {"mesh": name, "view": view.view, "method": method,
@@ -207,7 +217,9 @@ def evaluate_objects(objects, views: int = 3, seed: int = 0, methods=ALL_METHODS
                 row.update(score_completion(c, view, seed=seed))
                 cases.append(row)
                 if keep_completions:
-                    kept[(name, view.view, method)] = c
+                    kept[key] = c
+            if on_case is not None:
+                on_case(cases)
         bar.update(1)
     bar.close()
     result = {"config": {"views": views, "seed": seed, "methods": methods, "noise": noise,
@@ -318,18 +330,25 @@ def parse_methods(text: str) -> list:
 def run_cli(args) -> int:
     """``visuotactile evaluate``."""
     from ..objects.folder import load_mesh_folder
+    from .resume import CaseLog, load_done
 
     methods = parse_methods(args.methods)
     if args.views < 1:
         raise InputError(f"--views must be at least 1; got {args.views}")
     objects = load_mesh_folder(args.meshes, skip_invalid=True)
+    # resume: cases of an interrupted run with the same configuration are reused
+    config = {"views": args.views, "seed": args.seed, "methods": methods, "noise": args.noise,
+              "touch": args.touch, "meshes": str(args.meshes)}
+    save = CaseLog(args.out, config)
     t0 = time.perf_counter()
     result = evaluate_objects(objects, views=args.views, seed=args.seed, methods=methods,
                               noise=args.noise, touch=args.touch,
-                              split_lookup=model_split_lookup(), keep_completions=True)
+                              split_lookup=model_split_lookup(), keep_completions=True,
+                              done=load_done(args.out, config), on_case=save)
     result["config"]["meshes"] = str(args.meshes)
     result["config"]["wall_s"] = time.perf_counter() - t0
     r = report(result, args.out)
+    save.finish()
     print(r["markdown"])
     print("wrote " + ", ".join(str(p) for p in r["paths"].values()))
     return 0

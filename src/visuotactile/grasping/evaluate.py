@@ -10,7 +10,6 @@ meshes and writes a JSON file and a Markdown table beside it.
 """
 from __future__ import annotations
 
-import json
 import statistics
 import sys
 import time
@@ -258,13 +257,10 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
     return {"config": config, "methods": summarize_grasps(cases, methods), "cases": cases}
 
 
-def _partial_path(out: Path) -> Path:
-    return out.with_name(f".{out.name}.partial")
-
-
 def run_cli(args) -> int:
     """``visuotactile grasp evaluate``."""
     from ..experiments.evaluate import model_split_lookup, parse_methods, write_json, write_text
+    from ..experiments.resume import CaseLog, load_done
     from ..objects.folder import load_mesh_folder
 
     methods = parse_methods(args.methods)
@@ -278,18 +274,8 @@ def run_cli(args) -> int:
     config = {"views": args.views, "seed": args.seed, "methods": methods, "n_execute": n_execute,
               "n_directions": n_directions, "lift": lift, "meshes": str(args.meshes)}
     # resume: cases of an interrupted run with the same configuration are reused
-    partial = _partial_path(out)
-    done = {}
-    if partial.exists():
-        try:
-            saved = json.loads(partial.read_text())
-            if saved.get("config") == config:
-                done = {(c["mesh"], c["view"], c["method"]): c for c in saved["cases"]}
-        except (ValueError, KeyError):
-            done = {}
-
-    def save(cases):
-        write_json(partial, {"config": config, "cases": cases})
+    done = load_done(out, config)
+    save = CaseLog(out, config)
 
     t0 = time.perf_counter()
     result = evaluate_grasps(objects, views=args.views, seed=args.seed, methods=methods,
@@ -300,8 +286,7 @@ def run_cli(args) -> int:
     write_json(out, result)
     md = grasp_markdown(result["methods"], "grasping (Tables III, IV, V)")
     md_path = write_text(out.with_suffix(".md"), md)
-    if partial.exists():
-        partial.unlink()
+    save.finish()
     print(md)
     print(f"wrote {out}, {md_path}")
     return 0
