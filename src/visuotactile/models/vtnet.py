@@ -92,8 +92,9 @@ class VTNet(CompletionNet):
     #: Its convolutions feed batch norm, which makes their output blind to their weights'
     #: scale; Adam moves each weight by about the learning rate per step, so the relative
     #: step is lr / |w| and the paper's 1e-4, chosen for a network without normalisation,
-    #: crawls here: holdout-mesh Jaccard 0.37 after 300 steps at 1e-4 (procedural views),
-    #: 0.63 after 250 steps at 1e-3 (YCB + procedural views).
+    #: crawls here. Holdout-mesh Jaccard after 300 steps on 3600 procedural views (merged
+    #: input): 0.37 at 1e-4, 0.73 at 1e-3 (with the prior map, which alone took step 50
+    #: from 0.19 to 0.34 at 1e-4).
     default_lr = 1e-3
 
     added_hparams = {"prior": False}
