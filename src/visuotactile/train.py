@@ -2,10 +2,11 @@
 
 The schedule is the paper's (Watkins-Valls et al. 2019, Sec. III-B, after Varley et al. 2017;
 REFERENCE.md section 4): voxel-wise binary cross-entropy, Adam with default betas at the
-architecture's learning rate (the paper's 1e-4 for its own network), batch 32, batches drawn at random *with replacement* and training counted in steps;
-every ``eval_every`` steps (the original's 100-batch "epoch") the network is scored on a fixed
-sample of each split (cross-entropy and Jaccard of the output thresholded at 0.5), and the
-weights with the best holdout Jaccard are kept.
+architecture's learning rate (the paper's 1e-4 for its own network), batch 32, batches drawn
+at random *with replacement* and training counted in steps; every ``eval_every`` steps (the
+original's 100-batch "epoch") the network is scored on a fixed sample of each split
+(cross-entropy and Jaccard of the output thresholded at 0.5), and the weights with the best
+holdout Jaccard are kept.
 
 Files, for ``--out DIR/NAME.pt``:
 
@@ -228,7 +229,8 @@ def _pick_device(device, local_rank: int) -> torch.device:
     try:
         dev = torch.device(device)
     except RuntimeError:
-        raise InputError(f"unknown torch device {device!r}; expected e.g. cpu, cuda, cuda:1") from None
+        raise InputError(f"unknown torch device {device!r}; expected e.g. cpu, cuda, "
+                         "cuda:1") from None
     if dev.type == "cuda":
         if not torch.cuda.is_available():
             raise InputError(f"device {device!r} asked for, but no CUDA device is available; "
@@ -279,6 +281,12 @@ def _write_log(path: Path, rows: list[dict]) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(buf.getvalue())
     os.replace(tmp, path)
+
+
+def _log_rows(step: int, metrics: dict, wall: float, lr: float) -> list[dict]:
+    return [{"step": step, "split": split, "loss": f"{m['loss']:.6f}",
+             "jaccard": f"{m['jaccard']:.6f}", "wall_s": f"{wall:.1f}", "lr": f"{lr:g}"}
+            for split, m in metrics.items()]
 
 
 def _append_log(path: Path, rows: list[dict]) -> None:
@@ -508,17 +516,18 @@ def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, ev
                 l_sum, j_sum, n = _allreduce(run_sums, world).tolist()
                 run_sums.zero_()
                 metrics = {"train_batches": {"loss": l_sum / n, "jaccard": j_sum / n}}
-                metrics.update({s: _evaluate(net, ld, dev, world) for s, ld in eval_loaders.items()})
+                for split, loader in eval_loaders.items():
+                    metrics[split] = _evaluate(net, loader, dev, world)
                 improved = metrics[holdout]["jaccard"] > best["jaccard"]
                 if improved:
-                    best = {"step": step, "jaccard": metrics[holdout]["jaccard"], "metrics": metrics}
+                    best = {"step": step, "jaccard": metrics[holdout]["jaccard"],
+                            "metrics": metrics}
                 if rank == 0:
-                    _append_log(log_path, [{"step": step, "split": s, "loss": f"{m['loss']:.6f}",
-                                            "jaccard": f"{m['jaccard']:.6f}", "wall_s": f"{wall:.1f}",
-                                            "lr": f"{lr_now:g}"} for s, m in metrics.items()])
+                    _append_log(log_path, _log_rows(step, metrics, wall, lr_now))
                     if improved:
                         save_checkpoint(out_path, net, meta(step, metrics))
-                    save_checkpoint(last_path, net, meta(step, metrics), training=training_state(step))
+                    save_checkpoint(last_path, net, meta(step, metrics),
+                                    training=training_state(step))
                     last_save = time.perf_counter()
                 bar.set_postfix(loss=f"{metrics['train_batches']['loss']:.4f}",
                                 **{f"J_{holdout}": f"{metrics[holdout]['jaccard']:.3f}"})

@@ -27,7 +27,8 @@ def _trained_like(arch="vtnet", c=2, **hp):
 
 def test_round_trip_records_everything(tmp_path):
     net = _trained_like(c=2, width=0.25)
-    path = save_checkpoint(tmp_path / "m.pt", net, {"step": 120, "metrics": {"train": {"jaccard": 0.5}}})
+    meta = {"step": 120, "metrics": {"train": {"jaccard": 0.5}}}
+    path = save_checkpoint(tmp_path / "m.pt", net, meta)
     assert path.stat().st_mode & 0o044  # readable by others, as a shipped file must be
     rec = load_checkpoint(path)
     assert rec["arch"] == "vtnet" and rec["hparams"]["width"] == 0.25

@@ -34,7 +34,8 @@ def test_full_size_parameter_count_matches_the_table():
 def test_small_width_shapes_and_count(in_ch):
     net = build_model("varley2017", in_ch, width=0.05)
     f, u = 3, 250  # round(64 * 0.05), round(5000 * 0.05)
-    assert net.num_parameters() == _table_count(in_ch, f, u) == varley2017_num_parameters(in_ch, 0.05)
+    n = net.num_parameters()
+    assert n == _table_count(in_ch, f, u) == varley2017_num_parameters(in_ch, 0.05)
     x = torch.zeros(2, in_ch, 40, 40, 40)
     assert net.features(x).shape == (2, f * 7 ** 3)
     assert net(x).shape == (2, 40, 40, 40)

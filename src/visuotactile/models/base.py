@@ -51,7 +51,8 @@ class CompletionNet(nn.Module):
     def __init__(self, in_channels: int = 1):
         super().__init__()
         if in_channels not in (1, 2):
-            raise InputError(f"in_channels must be 1 (merged) or 2 (depth, tactile); got {in_channels}")
+            raise InputError(f"in_channels must be 1 (merged) or 2 (depth, tactile); "
+                             f"got {in_channels}")
         self.in_channels = int(in_channels)
         self.hparams: dict = {}
         self.input_mode = "depth+tactile"

@@ -26,7 +26,8 @@ CHANNEL_LAYOUTS = ("merged", "separate")
 def check_input_spec(input_mode: str, channels: str) -> None:
     """Raise :class:`InputError` unless ``input_mode`` and ``channels`` are known names."""
     if input_mode not in INPUT_MODES:
-        raise InputError(f"unknown input mode {input_mode!r}; expected one of {', '.join(INPUT_MODES)}")
+        raise InputError(f"unknown input mode {input_mode!r}; expected one of "
+                         f"{', '.join(INPUT_MODES)}")
     if channels not in CHANNEL_LAYOUTS:
         raise InputError(f"unknown channel layout {channels!r}; expected one of "
                          f"{', '.join(CHANNEL_LAYOUTS)}")

@@ -2,10 +2,11 @@
 
 Designed to beat Varley et al. 2017's conv3_dense2 (:mod:`.varley2017`) where this project
 runs: two CPU cores. That network spends 23 GFLOP and 430 M parameters per grid, nearly all in
-one dense layer that maps a 5000-unit code to 64,000 voxels, and needs weeks of CPU time to
-train. VTNet keeps what makes it work, a *global* view of the scene (a touch on the back of
-an object must be able to change the whole completion: Watkins-Valls et al. 2019, Sec. I), and
-replaces the rest:
+one dense layer that maps a 5000-unit code to 64,000 voxels; on two cores it trains at about
+3 grids a second, so the paper's 40,000 steps of 32 would take four and a half days. VTNet
+(about 1 M parameters and 1.6 GFLOP per grid; ``benchmarks/bench_models.py``) keeps what
+makes it work, a *global* view of the scene (a touch on the back of an object must be able to
+change the whole completion: Watkins-Valls et al. 2019, Sec. I), and replaces the rest:
 
 - it downsamples at once (a strided 4^3 convolution takes 40^3 to 20^3), so no wide feature
   map ever lives at full resolution, where 3D convolutions are costliest;
@@ -20,12 +21,15 @@ replaces the rest:
   neural network"): each 20^3 cell predicts the logits of its 2^3 children with a
   1^3 convolution. The cell's features already see its children through the stride-2 stem,
   so nothing is lost, and no feature map is ever computed at 40^3: convolutions with one or
-  a few channels at 40^3 were the slowest layers of every variant timed, forward and back.
+  a few channels at 40^3 were the slowest layers of every variant timed, forward and back;
+- a learned per-voxel logit offset, started at the training data's mean occupancy, gives it
+  what the original's per-voxel output layer had for free: the grid is centred on the
+  object, so how likely a voxel is to be full depends on where it is.
 
 Batch normalisation (Ioffe and Szegedy 2015) lets it train fast, with Adam at 1e-3 rather
-than the paper's 1e-4 (:attr:`VTNet.default_lr`). Channel counts are multiples of 16 at ``width=1``: oneDNN's blocked 3D
-convolution kernels, which PyTorch uses on CPU, fall back to a path several times slower for
-8 channels.
+than the paper's 1e-4 (:attr:`VTNet.default_lr`). Channel counts are multiples of 16 at
+``width=1``: oneDNN's blocked 3D convolution kernels, which PyTorch uses on CPU, fall back to
+a path several times slower for 8 channels.
 """
 from __future__ import annotations
 
@@ -76,7 +80,7 @@ class VTNet(CompletionNet):
     in_channels : int
         1 (merged occupancy) or 2 (depth and touch channels).
     width : float
-        Scales every channel count (default 1.0: about 1 M parameters).
+        Scales every channel count (default 1.0).
     layers : int
         Transformer encoder layers at the bottleneck (0 disables global attention, for
         ablations).
