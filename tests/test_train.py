@@ -127,6 +127,26 @@ def test_resume_continues_the_step_count_and_the_log(splits, tmp_path):
         train(splits, out, steps=10, **dict(kw, lr=1e-4))
 
 
+def test_cosine_schedule_decays_to_zero_and_resumes_on_the_same_curve(splits, tmp_path):
+    from visuotactile.train import _lr_at
+
+    assert _lr_at(1, 10, 1e-3, "cosine") == pytest.approx(1e-3)
+    assert _lr_at(6, 10, 1e-3, "cosine") == pytest.approx(0.5e-3)
+    assert 0 < _lr_at(10, 10, 1e-3, "cosine") < 0.03e-3
+    assert _lr_at(7, 10, 1e-3, "constant") == 1e-3
+    kw = dict(hparams=SMALL, batch_size=4, lr=1e-3, eval_every=2, eval_batches=1, seed=3,
+              threads=1, schedule="cosine")
+    res = train(splits, tmp_path / "m.pt", steps=8, **kw)
+    lrs = [float(r["lr"]) for r in read_log(res.log) if r["split"] == "train"]
+    assert lrs == pytest.approx([_lr_at(s, 8, 1e-3, "cosine") for s in (2, 4, 6, 8)], rel=1e-3)
+    assert lrs == sorted(lrs, reverse=True)
+    # a constant-rate run is another configuration
+    with pytest.raises(InputError, match="another configuration"):
+        train(splits, tmp_path / "m.pt", steps=10, **dict(kw, schedule="constant"))
+    with pytest.raises(InputError, match="schedule"):
+        train(splits, tmp_path / "n.pt", steps=2, **dict(kw, schedule="step"))
+
+
 def test_bad_settings_are_refused(splits, tmp_path):
     with pytest.raises(InputError, match="unknown architecture"):
         train(splits, tmp_path / "m.pt", arch="unet9", steps=1)

@@ -48,6 +48,8 @@ def build_parser() -> argparse.ArgumentParser:
     src.add_argument("--meshes", help="folder of meshes (.stl/.ply/.obj, or the YCB layout)")
     src.add_argument("--shapes", type=int, metavar="N", help="N objects of the paper's geometric-shapes set")
     src.add_argument("--procedural", type=int, metavar="N", help="N procedural household-like objects")
+    b.add_argument("--shapes-variant", choices=["continuous", "hypotheses"], default="continuous",
+                   help="with --shapes: random sizes, or the paper's few geometry hypotheses")
     b.add_argument("--out", required=True, help="output FILE.h5")
     b.add_argument("--views-per-mesh", type=int, default=None,
                    help="views sampled per mesh from the paper's 726 orientations (default: all 726)")
@@ -79,6 +81,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lr", type=float, default=None,
                    help="Adam's learning rate (default: the architecture's; 1e-4, the paper's, "
                         "for varley2017)")
+    p.add_argument("--schedule", choices=["constant", "cosine"], default="constant",
+                   help="learning rate: constant (the paper) or cosine decay to zero at --steps")
     p.add_argument("--eval-every", type=int, default=None)
     p.add_argument("--channels", choices=["merged", "separate"], default="merged",
                    help="one merged occupancy channel (the paper) or depth and touch as two channels")
@@ -137,12 +141,18 @@ def build_parser() -> argparse.ArgumentParser:
     e = esub.add_parser("shapes", help="Section IV: touch only, depth only, depth and touch "
                                        "on the geometric-shapes set")
     e.add_argument("--out", required=True, help="folder for the dataset, networks and results")
-    e.add_argument("--shapes", type=int, default=300)
+    e.add_argument("--variant", choices=["hypotheses", "continuous"], default="hypotheses",
+                   help="the paper's few geometry hypotheses (256 objects), or random sizes")
+    e.add_argument("--shapes", type=int, default=None,
+                   help="number of objects (default: all 256 hypotheses, or 300 continuous)")
     e.add_argument("--views-per-mesh", type=int, default=20)
-    e.add_argument("--steps", type=int, default=600)
+    e.add_argument("--steps", type=int, default=6000)
     e.add_argument("--lr", type=float, default=1e-3)
+    e.add_argument("--schedule", choices=["constant", "cosine"], default="cosine")
+    e.add_argument("--modes", nargs="+", choices=["tactile", "depth", "depth+tactile"],
+                   default=None, help="train and score only these input modes")
     e.add_argument("--arch", default=None)
-    e.add_argument("--width", type=float, default=None)
+    e.add_argument("--width", type=float, default=0.5)
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--workers", type=int, default=2)
     e.add_argument("--threads", type=int, default=None)

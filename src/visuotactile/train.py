@@ -8,6 +8,12 @@ original's 100-batch "epoch") the network is scored on a fixed sample of each sp
 (cross-entropy and Jaccard of the output thresholded at 0.5), and the weights with the best
 holdout Jaccard are kept.
 
+``schedule="cosine"`` (not the paper's) lowers the learning rate from ``lr`` to zero over
+the run along half a cosine (Loshchilov and Hutter 2017, "SGDR: stochastic gradient descent
+with warm restarts", without the restarts): the last steps, taken at a small rate, settle
+the output on the boundary voxels that a constant rate keeps flipping. The rate is a
+function of the step alone, so a resumed run continues on the same curve.
+
 Files, for ``--out DIR/NAME.pt``:
 
 - ``DIR/NAME.pt``: the best weights (a checkpoint of :mod:`visuotactile.models.checkpoint`);
@@ -59,6 +65,8 @@ from .models.inputs import check_input_spec
 
 __all__ = ["train", "run_cli", "TrainResult", "SPLITS", "LOG_COLUMNS", "run_paths"]
 
+#: learning-rate schedules: the paper's constant rate, or half a cosine down to zero
+SCHEDULES = ("constant", "cosine")
 LOG_COLUMNS = ("step", "split", "loss", "jaccard", "wall_s", "lr")
 #: the original's "epoch": 100 random batches between evaluations
 DEFAULT_EVAL_EVERY = 100
@@ -298,7 +306,8 @@ def _append_log(path: Path, rows: list[dict]) -> None:
 # ----------------------------------------------------------------------------- train
 def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
           arch: str | None = None, hparams: dict | None = None, steps: int | None = None,
-          batch_size: int = 32, lr: float | None = None, eval_every: int | None = None,
+          batch_size: int = 32, lr: float | None = None, schedule: str = "constant",
+          eval_every: int | None = None,
           eval_batches: int = DEFAULT_EVAL_BATCHES, touch_augment: bool = False, seed: int = 0,
           device=None, threads: int | None = None, workers: int | None = None,
           progress: bool | None = None, log=None) -> TrainResult:
@@ -327,6 +336,10 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
     lr : float, optional
         Adam's learning rate (default: the architecture's ``default_lr``: the paper's 1e-4
         for ``varley2017``, 1e-3 for ``vtnet``).
+    schedule : {"constant", "cosine"}
+        The paper's constant rate, or a cosine decay to zero at ``steps`` (module
+        docstring). Raising ``steps`` on resuming a cosine run stretches the curve from
+        the step reached.
     eval_every : int, optional
         Steps between evaluations (default 100, the original's epoch).
     eval_batches : int
@@ -367,6 +380,9 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
             raise InputError(f"{name} must be a positive integer; got {v}")
     if not (lr > 0 and math.isfinite(lr)):
         raise InputError(f"learning rate must be a positive number; got {lr}")
+    if schedule not in SCHEDULES:
+        raise InputError(f"unknown learning-rate schedule {schedule!r}; expected one of "
+                         f"{', '.join(SCHEDULES)}")
 
     rank, world, local_rank = _distributed_env()
     if batch_size % world:
@@ -392,15 +408,23 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
 
     try:
         return _train(data, Path(out), inputs, channels, arch, dict(hparams or {}), steps,
-                      batch_size, lr, eval_every, eval_batches, touch_augment, seed, dev,
-                      workers, progress, log, rank, world)
+                      batch_size, lr, schedule, eval_every, eval_batches, touch_augment, seed,
+                      dev, workers, progress, log, rank, world)
     finally:
         if own_group:
             dist.destroy_process_group()
 
 
-def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, eval_every,
-           eval_batches, touch_augment, seed, dev, workers, progress, log, rank, world):
+def _lr_at(step: int, steps: int, lr: float, schedule: str) -> float:
+    """Learning rate for optimizer step ``step`` (1-based) of ``steps``."""
+    if schedule == "constant":
+        return lr
+    return 0.5 * lr * (1.0 + math.cos(math.pi * (step - 1) / steps))
+
+
+def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, schedule,
+           eval_every, eval_batches, touch_augment, seed, dev, workers, progress, log, rank,
+           world):
     out_path, last_path, log_path = run_paths(out)
     sets = _open_splits(data, inputs, channels, touch_augment, seed)
     holdout = next((s for s in ("holdout_mesh", "holdout_view") if s in sets), "train")
@@ -415,6 +439,8 @@ def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, ev
     config = {"arch": arch, "hparams": net.hparams, "inputs": inputs, "channels": channels,
               "batch_size": batch_size, "lr": lr, "seed": seed, "touch_augment": touch_augment,
               "split_sizes": {s: len(d) for s, d in sets.items()}}
+    if schedule != "constant":  # runs from before schedules existed stay resumable
+        config["schedule"] = schedule
 
     # ---- resume: rank 0 reads the file and hands it to the others, who may not see it
     state = None
@@ -497,6 +523,8 @@ def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, ev
             if step == start + 1 and x.shape[1] != net.in_channels:
                 raise InputError(f"the dataset gives {x.shape[1]} input channel(s); "
                                  f"channels={channels!r} needs {net.in_channels}")
+            for group in opt.param_groups:
+                group["lr"] = _lr_at(step, steps, lr, schedule)
             logits = model(x)
             loss = F.binary_cross_entropy_with_logits(logits, y)
             opt.zero_grad(set_to_none=True)
@@ -549,7 +577,8 @@ def run_cli(args) -> int:
     hparams = {} if args.width is None else {"width": args.width}
     result = train(args.data, args.out, inputs=args.inputs, channels=args.channels,
                    arch=args.arch, hparams=hparams, steps=args.steps, batch_size=args.batch_size,
-                   lr=args.lr, eval_every=args.eval_every,
+                   lr=args.lr, schedule=getattr(args, "schedule", "constant"),
+                   eval_every=args.eval_every,
                    touch_augment=getattr(args, "touch_augment", False), seed=args.seed,
                    device=args.device, threads=args.threads)
     if _distributed_env()[0] == 0:

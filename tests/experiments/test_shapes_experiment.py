@@ -36,12 +36,19 @@ def test_split_jaccard_matches_a_direct_computation(tmp_path):
 
 def test_shapes_experiment_command_runs_end_to_end(tmp_path, capsys):
     out = tmp_path / "shapes"
-    rc = main(["experiment", "shapes", "--out", str(out), "--shapes", "5", "--views-per-mesh", "2",
-               "--steps", "2", "--width", "0.25", "--workers", "1", "--threads", "1"])
-    assert rc == 0
-    res = json.loads((out / "shapes_results.json").read_text())
+    args = ["experiment", "shapes", "--out", str(out), "--shapes", "5", "--views-per-mesh", "2",
+            "--steps", "2", "--width", "0.25", "--workers", "1", "--threads", "1"]
+    assert main(args) == 0
+    res = json.loads((out / "hypotheses_results.json").read_text())
+    assert res["config"]["variant"] == "hypotheses" and res["config"]["schedule"] == "cosine"
     assert set(res["results"]) == {"tactile", "depth", "depth+tactile"}
     for per_split in res["results"].values():
         assert 0.0 <= per_split["holdout_mesh"]["jaccard"] <= 1.0
-    assert "| depth+tactile |" in (out / "shapes_results.md").read_text()
+    assert "| depth+tactile |" in (out / "hypotheses_results.md").read_text()
     assert "holdout_mesh" in capsys.readouterr().out
+    assert (out / "hypotheses_depth_tactile.pt").is_file()
+    # the same folder, another set size: refused, nothing overwritten
+    before = (out / "shapes_hypotheses.h5").read_bytes()
+    assert main(args[:5] + ["6"] + args[6:]) == 2
+    assert "was built with" in capsys.readouterr().err
+    assert (out / "shapes_hypotheses.h5").read_bytes() == before

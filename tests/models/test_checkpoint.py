@@ -101,3 +101,14 @@ def test_checkpoints_from_before_an_added_hyper_parameter_still_load(tmp_path):
     back = load_model(path)
     assert back.prior is None and back.hparams["prior"] is False
     np.testing.assert_array_equal(back.predict_proba(_x()), old.predict_proba(_x()))
+
+
+def test_checkpoints_from_before_the_input_skip_still_load(tmp_path):
+    old = _trained_like(c=2, width=0.25, skip=False)
+    path = save_checkpoint(tmp_path / "old.pt", old)
+    rec = torch.load(path, weights_only=True)
+    del rec["hparams"]["skip"]
+    torch.save(rec, path)
+    back = load_model(path)
+    assert back.skip is False and back.hparams["skip"] is False
+    np.testing.assert_array_equal(back.predict_proba(_x(c=2)), old.predict_proba(_x(c=2)))

@@ -5,7 +5,7 @@ import torch
 
 from visuotactile.errors import InputError
 from visuotactile.models import DEFAULT_ARCH, build_model
-from visuotactile.models.vtnet import VTNet, _shuffle_up
+from visuotactile.models.vtnet import VTNet, _fold, _shuffle_up
 
 
 def test_default_architecture_is_vtnet_within_its_parameter_budget():
@@ -37,6 +37,34 @@ def test_shuffle_channel_4i_2j_k_is_child_ijk():
             for k in range(2):
                 assert y[i, j, k] == 4 * i + 2 * j + k
                 assert y[2 + i, j, 2 + k] == 100 + 4 * i + 2 * j + k
+
+
+def test_fold_is_the_inverse_of_the_sub_voxel_layer():
+    x = torch.randn(2, 2, 8, 8, 8)
+    f = _fold(x)
+    assert f.shape == (2, 16, 4, 4, 4)
+    for c in range(2):
+        torch.testing.assert_close(_shuffle_up(f[:, 8 * c:8 * c + 8]), x[:, c])
+
+
+def test_the_input_skip_reaches_only_the_voxel_and_its_neighbours_without_context():
+    # With the transformer off and the encoder's path cut at the stem, an observed voxel
+    # changes the output through the skip only: its own 2^3 cell and the cells next to it.
+    x = torch.zeros(1, 1, 40, 40, 40)
+    x2 = x.clone()
+    x2[0, 0, 20, 20, 20] = 1
+    torch.manual_seed(0)
+    net = VTNet(1, width=0.25, layers=0, skip=True).eval()
+    with torch.no_grad():
+        net.stem[0].weight.zero_()
+        d = (net(x2) - net(x)).abs()[0]
+    changed = np.argwhere(d.numpy() > 0)
+    assert len(changed) and changed.min() >= 16 and changed.max() <= 23
+    torch.manual_seed(0)
+    plain = VTNet(1, width=0.25, layers=0, skip=False).eval()
+    with torch.no_grad():
+        plain.stem[0].weight.zero_()
+        assert torch.equal(plain(x2), plain(x))
 
 
 def test_a_touch_far_away_changes_the_completion_only_through_global_context():

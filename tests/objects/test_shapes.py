@@ -3,8 +3,9 @@ import numpy as np
 import pytest
 
 from visuotactile.errors import InputError
-from visuotactile.objects.shapes import (MAX_VIEW_TILT, PRIMITIVES, SHAPES_VIEW_ORIENTATIONS,
-                                         SIZE_RANGE, geometric_shape, geometric_shapes,
+from visuotactile.objects.shapes import (HYPOTHESIS_DEPTHS, HYPOTHESIS_WIDTH, MAX_VIEW_TILT,
+                                         PRIMITIVES, SHAPES_VIEW_ORIENTATIONS, SIZE_RANGE,
+                                         geometric_shape, geometric_shapes, hypothesis_shapes,
                                          shape_pairs, shape_views, two_part_shape)
 from visuotactile.sensing.camera import Camera, object_pose, render_depth
 
@@ -128,3 +129,36 @@ def test_view_orientations_keep_the_tilt_small():
     assert np.hypot(wide[:, 0], wide[:, 1]).max() > 0.25
     with pytest.raises(InputError):
         shape_views(0)
+
+
+def test_hypotheses_set_lists_each_of_its_256_objects_once():
+    table = hypothesis_shapes()
+    assert len(table) == 256
+    keys = {tuple(sorted(p.items())) for p in table}
+    assert len(keys) == 256
+    # 30 ordered pairs per section, 2 x 2 depths, and parallel or crossed ridges for the two
+    # pairs whose halves both have one
+    assert sum(p["back_ridge_along_y"] for p in table) == 2 * 2 * 4
+    got = geometric_shapes(256, seed=3, variant="hypotheses")
+    volumes = sorted(round(m.volume, 9) for _, m in got)
+    assert sorted(round(two_part_shape(**p).volume, 9) for p in table) == volumes
+    for name, mesh in got[:40]:
+        assert mesh.is_watertight and mesh.is_convex, name
+        np.testing.assert_allclose(mesh.extents[:2], HYPOTHESIS_WIDTH, atol=1e-9)
+        depths = (-mesh.bounds[0, 2], mesh.bounds[1, 2])
+        assert all(min(abs(d - h) for h in HYPOTHESIS_DEPTHS) < 1e-9 for d in depths), name
+    # the order is the seed's; a different seed lists the same objects in another order
+    other = [n.split("_", 2)[2] for n, _ in geometric_shapes(256, seed=4, variant="hypotheses")]
+    assert other != [n.split("_", 2)[2] for n, _ in got]
+
+
+def test_hypotheses_set_refuses_what_it_does_not_have():
+    from visuotactile.dataset.build import mesh_specs
+
+    with pytest.raises(InputError, match="256 objects"):
+        geometric_shape(256, variant="hypotheses")
+    with pytest.raises(InputError, match="variant"):
+        geometric_shape(0, variant="fancy")
+    with pytest.raises(InputError, match="256 objects"):
+        mesh_specs(shapes=300, shapes_variant="hypotheses")
+    assert mesh_specs(shapes=3, shapes_variant="hypotheses")[0].kind == "shape_hypotheses"

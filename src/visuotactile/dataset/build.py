@@ -79,7 +79,8 @@ class BuildConfig:
 
 # ----------------------------------------------------------------------------- sources
 def mesh_specs(meshes: Optional[str] = None, shapes: Optional[int] = None,
-               procedural: Optional[int] = None, seed: int = 0) -> list:
+               procedural: Optional[int] = None, seed: int = 0,
+               shapes_variant: str = "continuous") -> list:
     """The meshes of a build, as :class:`MeshSpec` in a fixed order.
 
     Parameters
@@ -92,6 +93,8 @@ def mesh_specs(meshes: Optional[str] = None, shapes: Optional[int] = None,
         Number of procedural household objects.
     seed : int
         Seed of the generated sets.
+    shapes_variant : {"continuous", "hypotheses"}
+        Which geometric-shapes set (:mod:`visuotactile.objects.shapes`).
     """
     if sum(x is not None for x in (meshes, shapes, procedural)) != 1:
         raise InputError("give exactly one source: --meshes DIR, --shapes N or --procedural N")
@@ -102,6 +105,16 @@ def mesh_specs(meshes: Optional[str] = None, shapes: Optional[int] = None,
     if n < 1:
         raise InputError(f"number of objects must be at least 1; got {n}")
     kind = "shape" if shapes is not None else "procedural"
+    if shapes is not None:
+        from ..objects.shapes import VARIANTS, hypothesis_shapes
+        if shapes_variant not in VARIANTS:
+            raise InputError(f"unknown shapes variant {shapes_variant!r}; expected one of "
+                             f"{', '.join(VARIANTS)}")
+        if shapes_variant == "hypotheses":
+            kind = "shape_hypotheses"  # the continuous set keeps the original kind
+            if n > len(hypothesis_shapes()):
+                raise InputError(f"the hypotheses shapes set has {len(hypothesis_shapes())} "
+                                 f"objects; asked for {n}")
     # Object i of a generator depends on (i, seed) only, not on how many are asked for.
     return [MeshSpec(f"{kind}_{i:05d}", kind, f"{i}:{seed}") for i in range(n)]
 
@@ -111,11 +124,12 @@ def load_spec(spec: MeshSpec):
     if spec.kind == "file":
         from ..objects.folder import load_mesh
         return load_mesh(spec.ref), None
-    if spec.kind in ("shape", "procedural"):
+    if spec.kind in ("shape", "shape_hypotheses", "procedural"):
         index, seed = (int(x) for x in spec.ref.split(":"))
-        if spec.kind == "shape":
+        if spec.kind.startswith("shape"):
             from ..objects.shapes import geometric_shape
-            return geometric_shape(index, seed)[1], "shape"
+            variant = "hypotheses" if spec.kind == "shape_hypotheses" else "continuous"
+            return geometric_shape(index, seed, variant)[1], "shape"
         from ..objects.procedural import procedural_object
         return procedural_object(index, seed)[1], None
     raise InputError(f"unknown mesh source kind {spec.kind!r}")
@@ -419,10 +433,12 @@ def build_dataset(specs, out, config: BuildConfig, workers: Optional[int] = None
 
 def run_cli(args) -> int:
     """``visuotactile dataset build``."""
+    variant = getattr(args, "shapes_variant", "continuous")
     specs = mesh_specs(meshes=args.meshes, shapes=args.shapes, procedural=args.procedural,
-                       seed=args.seed)
+                       seed=args.seed, shapes_variant=variant)
+    shapes_source = f"shapes:{args.shapes}" + ("" if variant == "continuous" else f":{variant}")
     source = (f"meshes:{args.meshes}" if args.meshes else
-              f"shapes:{args.shapes}" if args.shapes is not None else f"procedural:{args.procedural}")
+              shapes_source if args.shapes is not None else f"procedural:{args.procedural}")
     if args.views_per_mesh is not None and args.views_per_mesh < 1:
         raise InputError(f"--views-per-mesh must be at least 1; got {args.views_per_mesh}")
     if not 0.0 <= args.holdout_views < 1.0:

@@ -8,8 +8,11 @@ touch).  One command reproduces the table::
 
     visuotactile experiment shapes --out runs/shapes
 
-It builds ``shapes.h5`` (unless present), trains the three networks (each resumable), scores
-every view of every split and writes ``shapes_results.json`` and ``shapes_results.md``.
+It builds ``shapes_hypotheses.h5`` (unless present), trains the three networks
+(``hypotheses_depth.pt`` and so on, each resumable), scores every view of every split and
+writes ``hypotheses_results.json`` and ``hypotheses_results.md``.  ``--variant continuous``
+runs the harder set of random sizes (:mod:`visuotactile.objects.shapes`) with files named
+``shapes_continuous.h5``, ``continuous_*``.
 """
 from __future__ import annotations
 
@@ -17,14 +20,23 @@ import json
 import time
 from pathlib import Path
 
+from ..errors import InputError
+from ..objects.shapes import VARIANTS
+
 __all__ = ["MODES", "run_shapes_experiment", "shapes_markdown", "run_cli"]
 
 MODES = ("tactile", "depth", "depth+tactile")
 PAPER = {"depth": 0.890, "depth+tactile": 0.986}
 
 
-def run_shapes_experiment(out, n_shapes: int = 300, views_per_mesh: int = 20, steps: int = 600,
-                          lr: float = 1e-3, arch=None, width=None, seed: int = 0,
+#: objects in the set when not given: all of the hypotheses set, 300 of the continuous one
+DEFAULT_SHAPES = {"hypotheses": 256, "continuous": 300}
+
+
+def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
+                          views_per_mesh: int = 20, steps: int = 6000,
+                          lr: float = 1e-3, schedule: str = "cosine", arch=None, width=0.5,
+                          seed: int = 0,
                           workers: int = 2, threads=None, modes=MODES,
                           progress=None) -> dict:
     """Build the shapes set, train one network per input mode, score every split.
@@ -33,15 +45,21 @@ def run_shapes_experiment(out, n_shapes: int = 300, views_per_mesh: int = 20, st
     ----------
     out : str or Path
         Folder for the dataset, the three checkpoints and the results.
-    n_shapes, views_per_mesh : int
-        Size of the dataset (the holdout meshes are 20 % of the shapes).
-    steps, lr, arch, width, seed
+    variant : {"hypotheses", "continuous"}
+        Which geometric-shapes set (:mod:`visuotactile.objects.shapes`).
+    n_shapes : int, optional
+        Objects in the set (default :data:`DEFAULT_SHAPES`); the holdout meshes are 20 %.
+    views_per_mesh : int
+    steps, lr, schedule, arch, width, seed
         Training settings shared by the three networks (see :func:`visuotactile.train.train`).
     workers : int
         Dataset build processes.
     threads : int, optional
         Torch threads for training.
     modes : sequence of str
+        Input modes to train and score (default all three, one after the other). Separate
+        processes may train one mode each into the same ``out``; a last run with every mode
+        then finds them trained and writes the table.
 
     Returns
     -------
@@ -53,30 +71,44 @@ def run_shapes_experiment(out, n_shapes: int = 300, views_per_mesh: int = 20, st
     from .evaluate import write_json, write_text
     from .grid_scores import split_scores
 
+    if variant not in VARIANTS:
+        raise InputError(f"unknown shapes variant {variant!r}; expected one of "
+                         f"{', '.join(VARIANTS)}")
+    n_shapes = DEFAULT_SHAPES[variant] if n_shapes is None else int(n_shapes)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    data = out / "shapes.h5"
+    data = out / f"shapes_{variant}.h5"
     t0 = time.perf_counter()
-    if not data.exists():
-        cfg = BuildConfig(source=f"shapes:{n_shapes}", views_per_mesh=views_per_mesh, seed=seed)
-        build_dataset(mesh_specs(shapes=n_shapes, seed=seed), data, cfg, workers=workers,
-                      progress=progress)
+    cfg = BuildConfig(source=f"shapes:{n_shapes}:{variant}", views_per_mesh=views_per_mesh,
+                      seed=seed)
+    if data.exists():
+        import h5py
+
+        with h5py.File(data, "r") as f:
+            have = json.loads(f.attrs["config"])
+        want = json.loads(cfg.to_json())
+        if have != want:
+            raise InputError(f"{data} was built with {have}, not {want}; delete it or choose "
+                             "another --out")
+    else:
+        build_dataset(mesh_specs(shapes=n_shapes, seed=seed, shapes_variant=variant), data,
+                      cfg, workers=workers, progress=progress)
     hparams = {"width": width} if width is not None else None
     results, timing = {}, {}
     for mode in modes:
         t = time.perf_counter()
-        ckpt = out / f"{mode.replace('+', '_')}.pt"
+        ckpt = out / f"{variant}_{mode.replace('+', '_')}.pt"
         train(data, ckpt, inputs=mode, arch=arch, hparams=hparams, steps=steps, lr=lr,
-              touch_augment=(mode != "depth"), seed=seed, threads=threads, progress=progress)
+              schedule=schedule, touch_augment=(mode != "depth"), seed=seed, threads=threads, progress=progress)
         results[mode] = split_scores(ckpt, data)
         timing[mode] = time.perf_counter() - t
-    result = {"config": {"n_shapes": n_shapes, "views_per_mesh": views_per_mesh, "steps": steps,
-                         "lr": lr, "arch": arch or "vtnet", "width": width, "seed": seed,
+    result = {"config": {"variant": variant, "n_shapes": n_shapes, "views_per_mesh": views_per_mesh, "steps": steps,
+                         "lr": lr, "schedule": schedule, "arch": arch or "vtnet", "width": width, "seed": seed,
                          "data": str(data), "wall_s": time.perf_counter() - t0,
                          "train_wall_s": timing},
               "results": results, "paper": PAPER}
-    write_json(out / "shapes_results.json", result)
-    write_text(out / "shapes_results.md", shapes_markdown(result))
+    write_json(out / f"{variant}_results.json", result)
+    write_text(out / f"{variant}_results.md", shapes_markdown(result))
     return result
 
 
@@ -91,15 +123,18 @@ def shapes_markdown(result: dict) -> str:
         lines.append(f"| {mode} | " + " | ".join(cells) + f" | {paper if paper else '-'} |")
     c = result["config"]
     lines.append("")
-    lines.append(f"{c['n_shapes']} shapes x {c['views_per_mesh']} views, {c['arch']} "
-                 f"(width {c['width'] or 1.0}), {c['steps']} steps, lr {c['lr']}, seed {c['seed']}")
+    lines.append(f"{c.get('variant', 'continuous')} set, {c['n_shapes']} shapes x {c['views_per_mesh']} views, {c['arch']} "
+                 f"(width {c['width'] or 1.0}), {c['steps']} steps, lr {c['lr']} "
+                 f"({c.get('schedule', 'constant')}), seed {c['seed']}")
     return "\n".join(lines) + "\n"
 
 
 def run_cli(args) -> int:
-    r = run_shapes_experiment(args.out, n_shapes=args.shapes, views_per_mesh=args.views_per_mesh,
-                              steps=args.steps, lr=args.lr, arch=args.arch, width=args.width,
-                              seed=args.seed, workers=args.workers, threads=args.threads)
+    r = run_shapes_experiment(args.out, variant=args.variant, n_shapes=args.shapes, views_per_mesh=args.views_per_mesh,
+                              steps=args.steps, lr=args.lr, schedule=args.schedule,
+                              arch=args.arch, width=args.width, seed=args.seed,
+                              workers=args.workers, threads=args.threads,
+                              modes=args.modes or MODES)
     print(shapes_markdown(r))
     print(json.dumps(r["config"]))
     return 0

@@ -22,6 +22,11 @@ change the whole completion: Watkins-Valls et al. 2019, Sec. I), and replaces th
   1^3 convolution. The cell's features already see its children through the stride-2 stem,
   so nothing is lost, and no feature map is ever computed at 40^3: convolutions with one or
   a few channels at 40^3 were the slowest layers of every variant timed, forward and back;
+- the raw input reaches the last two layers at full resolution, folded into the 20^3 cells
+  ("space to depth", the inverse of the sub-voxel layer): a cell sees exactly which of its
+  children were seen or touched. Through the stem alone that fact is blurred by every layer
+  on the way, and the completions of the geometric shapes (Section IV) spent a sixth of
+  their errors on voxels the depth image had observed;
 - a learned per-voxel logit offset, started at the training data's mean occupancy, gives it
   what the original's per-voxel output layer had for free: the grid is centred on the
   object, so how likely a voxel is to be full depends on where it is.
@@ -65,6 +70,14 @@ def _up(cin: int, cout: int) -> nn.Sequential:
                          nn.BatchNorm3d(cout), nn.ReLU(inplace=True))
 
 
+def _fold(x: torch.Tensor) -> torch.Tensor:
+    """[B, C, 2n, 2n, 2n] -> [B, 8C, n, n, n]: the inverse of :func:`_shuffle_up` per channel."""
+    b, c, m, _, _ = x.shape
+    n = m // 2
+    x = x.view(b, c, n, 2, n, 2, n, 2).permute(0, 1, 3, 5, 7, 2, 4, 6)
+    return x.reshape(b, 8 * c, n, n, n)
+
+
 def _shuffle_up(h: torch.Tensor) -> torch.Tensor:
     """[B, 8, n, n, n] child logits -> [B, 2n, 2n, 2n]; channel 4i + 2j + k is child (i, j, k)."""
     b, _, n, _, _ = h.shape
@@ -89,6 +102,9 @@ class VTNet(CompletionNet):
     prior : bool
         Add a learned per-voxel logit offset, initialised from the training data
         (:meth:`init_output_prior`). Networks saved before it existed have none.
+    skip : bool
+        Feed the full-resolution input to the last decoder layer and the output layer
+        (module docstring). Networks saved before it existed have none.
     """
 
     arch = "vtnet"
@@ -101,10 +117,12 @@ class VTNet(CompletionNet):
     #: from 0.19 to 0.34 at 1e-4).
     default_lr = 1e-3
 
-    added_hparams = {"prior": False}
+    #: values of hyper-parameters added after networks were shipped, for checkpoints that
+    #: predate them (the networks were built without the feature)
+    added_hparams = {"prior": False, "skip": False}
 
     def __init__(self, in_channels: int = 1, width: float = 1.0, layers: int = 2, heads: int = 4,
-                 prior: bool = True):
+                 prior: bool = True, skip: bool = True):
         super().__init__(in_channels)
         if not width > 0:
             raise InputError(f"width factor must be positive; got {width}")
@@ -113,7 +131,7 @@ class VTNet(CompletionNet):
         if layers < 0 or heads < 1:
             raise InputError(f"need layers >= 0 and heads >= 1; got layers={layers}, heads={heads}")
         self.hparams = {"width": float(width), "layers": int(layers), "heads": int(heads),
-                        "prior": bool(prior)}
+                        "prior": bool(prior), "skip": bool(skip)}
         cells = (GRID_DIM // 8) ** 3
 
         self.stem = _conv(in_channels, c1, kernel=4, stride=2)       # 40 -> 20
@@ -129,8 +147,10 @@ class VTNet(CompletionNet):
         self.up2 = _up(c3, c2)                                        # 5 -> 10
         self.dec2 = _conv(c2, c2)
         self.up1 = _up(c2, c1)                                        # 10 -> 20
-        self.dec1 = _conv(c1, c1)
-        self.head = nn.Conv3d(c1, 8, 1)                               # 20 -> 40, 2^3 children
+        fine = 8 * in_channels if skip else 0                         # input folded to 20^3
+        self.skip = bool(skip)
+        self.dec1 = _conv(c1 + fine, c1)
+        self.head = nn.Conv3d(c1 + fine, 8, 1)                        # 20 -> 40, 2^3 children
         # A per-voxel logit offset: the grid is centred on the object (REFERENCE.md section 2),
         # so where occupancy is likely depends on the voxel, which convolutions alone (shift
         # invariant) cannot express but Varley et al.'s per-voxel output layer can.
@@ -178,6 +198,11 @@ class VTNet(CompletionNet):
         tokens = h.flatten(2).transpose(1, 2) + self.position
         h = self.context(tokens).transpose(1, 2).reshape(b, c, *cells)
         h = self.dec2(self.up2(h) + s2)
-        h = self.dec1(self.up1(h) + s1)
+        h = self.up1(h) + s1
+        if self.skip:
+            fine = _fold(x)
+            h = torch.cat([self.dec1(torch.cat([h, fine], 1)), fine], 1)
+        else:
+            h = self.dec1(h)
         out = _shuffle_up(self.head(h))
         return out if self.prior is None else out + self.prior

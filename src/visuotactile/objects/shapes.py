@@ -40,7 +40,20 @@ common section).  The mesh is therefore built as the convex hull of points sampl
 both halves: one closed, watertight surface with outward normals, no internal seam faces
 and no boolean operation that could fail.
 
-Sizes: section widths and total depth each lie in [5, 25] cm.
+Two variants
+------------
+``"hypotheses"`` (the default of the experiment) is the paper's task as it describes it: the
+network "decide[s] between multiple object geometry hypotheses".  Every object has the
+same square or circular seam section, 15 cm across; each half is 3 or 5 cm deep; tapers are
+0.5; where both halves have a ridge (wedge, vault) they are parallel or crossed.  That makes
+256 distinct objects (:func:`hypothesis_shapes`), listed once each in a seeded order, so no
+object is in two splits and a held-out object is an unseen *combination* of a front and a
+back that training showed with other partners.
+
+``"continuous"`` draws every size at random (section widths and the total depth in [5, 25]
+cm, tapers in [0.3, 0.7], ridges either way): no two objects are alike, and the back must be
+measured from the touches, not just recognised.  It is the harder set; the experiment runs
+on it with ``--variant continuous``.
 """
 from __future__ import annotations
 
@@ -50,6 +63,10 @@ import trimesh
 from ..errors import InputError
 
 __all__ = [
+    "VARIANTS",
+    "HYPOTHESIS_WIDTH",
+    "HYPOTHESIS_DEPTHS",
+    "hypothesis_shapes",
     "SECTIONS",
     "PRIMITIVES",
     "SIZE_RANGE",
@@ -61,6 +78,12 @@ __all__ = [
     "shape_pairs",
     "shape_views",
 ]
+
+#: the two sets (module docstring)
+VARIANTS = ("hypotheses", "continuous")
+#: seam width and the choice of half depths of the "hypotheses" variant, metres
+HYPOTHESIS_WIDTH = 0.15
+HYPOTHESIS_DEPTHS = (0.03, 0.05)
 
 #: seam cross-sections
 SECTIONS = ("rect", "round")
@@ -182,10 +205,41 @@ def shape_pairs() -> list[tuple[str, str, str]]:
     return [(s, f, b) for s in SECTIONS for f in PRIMITIVES[s] for b in PRIMITIVES[s] if f != b]
 
 
-def geometric_shape(index: int, seed: int = 0) -> tuple[str, trimesh.Trimesh]:
+def hypothesis_shapes() -> list[dict]:
+    """Every object of the ``"hypotheses"`` variant, as keyword arguments of
+    :func:`two_part_shape`, in a fixed order.
+
+    Sections are square or circular and views turn the object about the optical axis, so
+    only the *relative* direction of two ridges tells objects apart; one ridge alone is kept
+    along x.
+
+    Returns
+    -------
+    list of dict
+        256 parameter sets.
+    """
+    ridged = {"ridge", "rounded_ridge"}
+    out = []
+    for section, front, back in shape_pairs():
+        both = (PRIMITIVES[section][front] in ridged and PRIMITIVES[section][back] in ridged)
+        for front_depth in HYPOTHESIS_DEPTHS:
+            for back_depth in HYPOTHESIS_DEPTHS:
+                for crossed in ((False, True) if both else (False,)):
+                    out.append(dict(section=section, front=front, back=back,
+                                    width=HYPOTHESIS_WIDTH, height=HYPOTHESIS_WIDTH,
+                                    front_depth=front_depth, back_depth=back_depth,
+                                    taper=0.5, back_ridge_along_y=crossed))
+    return out
+
+
+def geometric_shape(index: int, seed: int = 0,
+                    variant: str = "continuous") -> tuple[str, trimesh.Trimesh]:
     """Object ``index`` of the geometric-shapes set drawn with ``seed``.
 
-    Each run of 60 consecutive indices covers every (section, front, back) combination of
+    ``variant="hypotheses"``: object ``index`` of :func:`hypothesis_shapes` in an order
+    shuffled by the seed; ``index`` must be below 256.
+
+    ``variant="continuous"``: each run of 60 consecutive indices covers every (section, front, back) combination of
     :func:`shape_pairs` once, in an order shuffled by the seed; the sizes are drawn at
     random: widths and the total depth in :data:`SIZE_RANGE`.
 
@@ -195,6 +249,8 @@ def geometric_shape(index: int, seed: int = 0) -> tuple[str, trimesh.Trimesh]:
         Position in the set (>= 0).
     seed : int
         Seed of the set; the same (index, seed) always gives the same object.
+    variant : {"continuous", "hypotheses"}
+        Which set (module docstring).
 
     Returns
     -------
@@ -206,6 +262,18 @@ def geometric_shape(index: int, seed: int = 0) -> tuple[str, trimesh.Trimesh]:
     index = int(index)
     if index < 0:
         raise InputError(f"shape index must be >= 0; got {index}")
+    if variant not in VARIANTS:
+        raise InputError(f"unknown shapes variant {variant!r}; expected one of "
+                         f"{', '.join(VARIANTS)}")
+    if variant == "hypotheses":
+        table = hypothesis_shapes()
+        if index >= len(table):
+            raise InputError(f"the hypotheses set has {len(table)} objects; got index {index}")
+        params = table[np.random.default_rng([seed, 0x4859]).permutation(len(table))[index]]
+        mesh = two_part_shape(**params)
+        name = f"shape_{index:04d}_{params['section']}_{params['front']}_{params['back']}"
+        mesh.metadata.update(name=name, variant=variant)
+        return name, mesh
     pairs = shape_pairs()
     cycle, position = divmod(index, len(pairs))
     order = np.random.default_rng([seed, cycle, 0]).permutation(len(pairs))
@@ -224,7 +292,8 @@ def geometric_shape(index: int, seed: int = 0) -> tuple[str, trimesh.Trimesh]:
     return name, mesh
 
 
-def geometric_shapes(n: int, seed: int = 0) -> list[tuple[str, trimesh.Trimesh]]:
+def geometric_shapes(n: int, seed: int = 0,
+                     variant: str = "continuous") -> list[tuple[str, trimesh.Trimesh]]:
     """The first ``n`` objects of the geometric-shapes set.
 
     Parameters
@@ -232,15 +301,16 @@ def geometric_shapes(n: int, seed: int = 0) -> list[tuple[str, trimesh.Trimesh]]
     n : int
         Number of objects.
     seed : int
+    variant : {"continuous", "hypotheses"}
 
     Returns
     -------
     list of (name, trimesh.Trimesh)
-        ``geometric_shapes(n, seed)[i] == geometric_shape(i, seed)``.
+        ``geometric_shapes(n, seed, v)[i] == geometric_shape(i, seed, v)``.
     """
     if n < 1:
         raise InputError(f"number of shapes must be at least 1; got {n}")
-    return [geometric_shape(i, seed) for i in range(n)]
+    return [geometric_shape(i, seed, variant) for i in range(n)]
 
 
 def _tilt_grid() -> np.ndarray:
