@@ -146,7 +146,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--shapes", type=int, default=None,
                    help="number of objects (default: all 256 hypotheses, or 300 continuous)")
     e.add_argument("--views-per-mesh", type=int, default=20)
-    e.add_argument("--steps", type=int, default=6000)
+    e.add_argument("--steps", type=int, default=10_000, help="steps of the depth+tactile network")
+    e.add_argument("--single-steps", type=int, default=2000,
+                   help="steps of the touch-only and depth-only networks")
     e.add_argument("--lr", type=float, default=1e-3)
     e.add_argument("--schedule", choices=["constant", "cosine"], default="cosine")
     e.add_argument("--modes", nargs="+", choices=["tactile", "depth", "depth+tactile"],

@@ -37,7 +37,7 @@ def test_split_jaccard_matches_a_direct_computation(tmp_path):
 def test_shapes_experiment_command_runs_end_to_end(tmp_path, capsys):
     out = tmp_path / "shapes"
     args = ["experiment", "shapes", "--out", str(out), "--shapes", "5", "--views-per-mesh", "2",
-            "--steps", "2", "--width", "0.25", "--workers", "1", "--threads", "1"]
+            "--steps", "3", "--single-steps", "2", "--width", "0.25", "--workers", "1", "--threads", "1"]
     assert main(args) == 0
     res = json.loads((out / "hypotheses_results.json").read_text())
     assert res["config"]["variant"] == "hypotheses" and res["config"]["schedule"] == "cosine"
@@ -47,6 +47,10 @@ def test_shapes_experiment_command_runs_end_to_end(tmp_path, capsys):
     assert "| depth+tactile |" in (out / "hypotheses_results.md").read_text()
     assert "holdout_mesh" in capsys.readouterr().out
     assert (out / "hypotheses_depth_tactile.pt").is_file()
+    steps = {m: max(int(r.split(",")[0]) for r in
+                    (out / f"hypotheses_{m}.log.csv").read_text().splitlines()[1:])
+             for m in ("depth", "tactile", "depth_tactile")}
+    assert steps == {"depth": 2, "tactile": 2, "depth_tactile": 3}
     # the same folder, another set size: refused, nothing overwritten
     before = (out / "shapes_hypotheses.h5").read_bytes()
     assert main(args[:5] + ["6"] + args[6:]) == 2

@@ -34,7 +34,8 @@ DEFAULT_SHAPES = {"hypotheses": 256, "continuous": 300}
 
 
 def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
-                          views_per_mesh: int = 20, steps: int = 6000,
+                          views_per_mesh: int = 20, steps: int = 10_000,
+                          single_steps: int = 2000,
                           lr: float = 1e-3, schedule: str = "cosine", arch=None, width=0.5,
                           seed: int = 0,
                           workers: int = 2, threads=None, modes=MODES,
@@ -50,7 +51,15 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
     n_shapes : int, optional
         Objects in the set (default :data:`DEFAULT_SHAPES`); the holdout meshes are 20 %.
     views_per_mesh : int
-    steps, lr, schedule, arch, width, seed
+    steps : int
+        Training steps of the depth-and-touch network.
+    single_steps : int
+        Training steps of the touch-only and depth-only networks. They learn what one
+        modality can tell within a few hundred steps and then only fit the training views
+        (depth only on the hypotheses set: holdout-mesh Jaccard 0.808 at step 500, 0.798 at
+        1000, while training Jaccard still rose), so the CPU goes to the fused network; the
+        best holdout checkpoint of each is scored.
+    lr, schedule, arch, width, seed
         Training settings shared by the three networks (see :func:`visuotactile.train.train`).
     workers : int
         Dataset build processes.
@@ -98,12 +107,16 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
     for mode in modes:
         t = time.perf_counter()
         ckpt = out / f"{variant}_{mode.replace('+', '_')}.pt"
-        train(data, ckpt, inputs=mode, arch=arch, hparams=hparams, steps=steps, lr=lr,
-              schedule=schedule, touch_augment=(mode != "depth"), seed=seed, threads=threads, progress=progress)
+        n_steps = steps if mode == "depth+tactile" else single_steps
+        train(data, ckpt, inputs=mode, arch=arch, hparams=hparams, steps=n_steps, lr=lr,
+              schedule=schedule, touch_augment=(mode != "depth"), seed=seed, threads=threads,
+              progress=progress)
         results[mode] = split_scores(ckpt, data)
         timing[mode] = time.perf_counter() - t
-    result = {"config": {"variant": variant, "n_shapes": n_shapes, "views_per_mesh": views_per_mesh, "steps": steps,
-                         "lr": lr, "schedule": schedule, "arch": arch or "vtnet", "width": width, "seed": seed,
+    result = {"config": {"variant": variant, "n_shapes": n_shapes,
+                         "views_per_mesh": views_per_mesh, "steps": steps,
+                         "single_steps": single_steps, "lr": lr, "schedule": schedule,
+                         "arch": arch or "vtnet", "width": width, "seed": seed,
                          "data": str(data), "wall_s": time.perf_counter() - t0,
                          "train_wall_s": timing},
               "results": results, "paper": PAPER}
@@ -124,14 +137,16 @@ def shapes_markdown(result: dict) -> str:
     c = result["config"]
     lines.append("")
     lines.append(f"{c.get('variant', 'continuous')} set, {c['n_shapes']} shapes x {c['views_per_mesh']} views, {c['arch']} "
-                 f"(width {c['width'] or 1.0}), {c['steps']} steps, lr {c['lr']} "
+                 f"(width {c['width'] or 1.0}), {c['steps']} steps for depth+tactile, "
+                 f"{c.get('single_steps', c['steps'])} for one modality, lr {c['lr']} "
                  f"({c.get('schedule', 'constant')}), seed {c['seed']}")
     return "\n".join(lines) + "\n"
 
 
 def run_cli(args) -> int:
     r = run_shapes_experiment(args.out, variant=args.variant, n_shapes=args.shapes, views_per_mesh=args.views_per_mesh,
-                              steps=args.steps, lr=args.lr, schedule=args.schedule,
+                              steps=args.steps, single_steps=args.single_steps,
+                              lr=args.lr, schedule=args.schedule,
                               arch=args.arch, width=args.width, seed=args.seed,
                               workers=args.workers, threads=args.threads,
                               modes=args.modes or MODES)
