@@ -105,24 +105,34 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
     hparams = {"width": width} if width is not None else None
     results, timing = {}, {}
     for mode in modes:
-        t = time.perf_counter()
         ckpt = out / f"{variant}_{mode.replace('+', '_')}.pt"
         n_steps = steps if mode == "depth+tactile" else single_steps
         train(data, ckpt, inputs=mode, arch=arch, hparams=hparams, steps=n_steps, lr=lr,
               schedule=schedule, touch_augment=(mode != "depth"), seed=seed, threads=threads,
               progress=progress)
         results[mode] = split_scores(ckpt, data)
-        timing[mode] = time.perf_counter() - t
+        timing[mode] = _training_wall(ckpt)
     result = {"config": {"variant": variant, "n_shapes": n_shapes,
                          "views_per_mesh": views_per_mesh, "steps": steps,
                          "single_steps": single_steps, "lr": lr, "schedule": schedule,
                          "arch": arch or "vtnet", "width": width, "seed": seed,
                          "data": str(data), "wall_s": time.perf_counter() - t0,
-                         "train_wall_s": timing},
+                         "train_wall_s": timing},  # training only, from the logs
               "results": results, "paper": PAPER}
     write_json(out / f"{variant}_results.json", result)
     write_text(out / f"{variant}_results.md", shapes_markdown(result))
     return result
+
+
+def _training_wall(ckpt) -> float:
+    """Seconds the run behind ``ckpt`` trained, over all its resumptions (from its log)."""
+    import csv
+
+    from ..train import run_paths
+
+    with open(run_paths(ckpt)[2], newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    return float(rows[-1]["wall_s"]) if rows else 0.0
 
 
 def shapes_markdown(result: dict) -> str:
