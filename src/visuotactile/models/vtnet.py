@@ -4,7 +4,7 @@ Designed to beat Varley et al. 2017's conv3_dense2 (:mod:`.varley2017`) where th
 runs: two CPU cores. That network spends 23 GFLOP and 430 M parameters per grid, nearly all in
 one dense layer that maps a 5000-unit code to 64,000 voxels; on two cores it trains at about
 3 grids a second, so the paper's 40,000 steps of 32 would take four and a half days. VTNet
-(about 1 M parameters and 1.6 GFLOP per grid; ``benchmarks/bench_models.py``) keeps what
+(about 1 M parameters and 1.7 GFLOP per grid; ``benchmarks/bench_models.py``) keeps what
 makes it work, a *global* view of the scene (a touch on the back of an object must be able to
 change the whole completion: Watkins-Valls et al. 2019, Sec. I), and replaces the rest:
 
