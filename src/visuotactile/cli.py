@@ -46,7 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     b = dsub.add_parser("build", help="render views, simulate touch, voxelise truth")
     src = b.add_mutually_exclusive_group(required=True)
     src.add_argument("--meshes", help="folder of meshes (.stl/.ply/.obj, or the YCB layout)")
-    src.add_argument("--shapes", type=int, metavar="N", help="N objects of the paper's geometric-shapes set")
+    src.add_argument("--shapes", type=int, metavar="N", help="N objects of a geometric-shapes set (see --shapes-variant)")
     src.add_argument("--procedural", type=int, metavar="N", help="N procedural household-like objects")
     b.add_argument("--shapes-variant", choices=["continuous", "hypotheses"], default="continuous",
                    help="with --shapes: random sizes, or the paper's few geometry hypotheses")
