@@ -22,21 +22,15 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
-from visuotactile.dataset.format import open_dataset, read_config
+from visuotactile.dataset.format import mesh_names_by_split, open_dataset, read_config
 from visuotactile.experiments.grid_scores import split_scores
 from visuotactile.models import load_model, save_checkpoint
 from visuotactile.models.checkpoint import load_checkpoint, shipped_weights
 
 
 def mesh_splits(data) -> dict:
-    """Names of the meshes whose views were trained on, and of those held out."""
-    with open_dataset(data) as f:
-        names = f["meshes/name"][:].astype(str)
-        split = f["meshes/split"][:]
-    return {"train_mesh": sorted(names[split == 0].tolist()),
-            "holdout_mesh": sorted(names[split == 2].tolist())}
+    """Names of the meshes whose views were trained on, and of those held out, sorted."""
+    return {k: sorted(v) for k, v in mesh_names_by_split(data).items()}
 
 
 def training_log(run: Path):

@@ -57,7 +57,7 @@ import torch.distributed as dist
 import torch.nn.functional as F
 from torch.utils.data import DataLoader, Sampler, Subset
 
-from .dataset.format import SPLITS
+from .dataset.format import SPLITS, mesh_names_by_split
 from .errors import InputError
 from .models import ARCHITECTURES, DEFAULT_ARCH, build_model, in_channels
 from .models.checkpoint import GRID_CONVENTION, load_checkpoint, save_checkpoint
@@ -160,18 +160,6 @@ def _open_splits(data, inputs: str, channels: str, touch_augment: bool, seed: in
     if "train" not in sets:
         raise InputError("the dataset has no training views; need at least one in split 'train'")
     return sets
-
-
-def _mesh_splits(path) -> dict:
-    """Names of a triplet file's training and holdout meshes, to keep with the weights (so
-    that an evaluation can tell which meshes a network never saw)."""
-    from .dataset.format import SPLIT_CODES, open_dataset
-
-    with open_dataset(path) as f:
-        names = [n.decode() if isinstance(n, bytes) else str(n) for n in f["meshes/name"][:]]
-        codes = f["meshes/split"][:]
-    return {"train_mesh": [n for n, c in zip(names, codes) if c == SPLIT_CODES["train"]],
-            "holdout_mesh": [n for n, c in zip(names, codes) if c == SPLIT_CODES["holdout_mesh"]]}
 
 
 def _eval_sample(n: int, size: int, seed: int, split_index: int) -> np.ndarray:
@@ -497,7 +485,7 @@ def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, sc
                 "rng_cuda": torch.cuda.get_rng_state() if dev.type == "cuda" else None}
 
     from_file = isinstance(data, (str, os.PathLike))
-    mesh_splits = _mesh_splits(data) if from_file else None
+    mesh_splits = mesh_names_by_split(data) if from_file else None
 
     def meta(step, metrics):
         return {"step": step, "metrics": metrics, "config": config, "holdout": holdout,

@@ -91,24 +91,17 @@ def test_missing_shipped_weights_name_the_file_and_the_command(tmp_path, monkeyp
     assert load_model("cnn").input_mode == "depth+tactile"
 
 
-def test_checkpoints_from_before_an_added_hyper_parameter_still_load(tmp_path):
-    # VTNet gained ``prior``; a checkpoint written before records no such key and no weights
-    old = _trained_like(c=1, width=0.25, prior=False)
+@pytest.mark.parametrize("key, c, absent", [
+    ("prior", 1, lambda net: net.prior is None),   # VTNet gained a learned prior offset
+    ("skip", 2, lambda net: net.skip is False),    # and later the input skip
+])
+def test_checkpoints_from_before_an_added_hyper_parameter_still_load(tmp_path, key, c, absent):
+    # a checkpoint written before records no such key and no weights for it
+    old = _trained_like(c=c, width=0.25, **{key: False})
     path = save_checkpoint(tmp_path / "old.pt", old)
     rec = torch.load(path, weights_only=True)
-    del rec["hparams"]["prior"]
+    del rec["hparams"][key]
     torch.save(rec, path)
     back = load_model(path)
-    assert back.prior is None and back.hparams["prior"] is False
-    np.testing.assert_array_equal(back.predict_proba(_x()), old.predict_proba(_x()))
-
-
-def test_checkpoints_from_before_the_input_skip_still_load(tmp_path):
-    old = _trained_like(c=2, width=0.25, skip=False)
-    path = save_checkpoint(tmp_path / "old.pt", old)
-    rec = torch.load(path, weights_only=True)
-    del rec["hparams"]["skip"]
-    torch.save(rec, path)
-    back = load_model(path)
-    assert back.skip is False and back.hparams["skip"] is False
-    np.testing.assert_array_equal(back.predict_proba(_x(c=2)), old.predict_proba(_x(c=2)))
+    assert absent(back) and back.hparams[key] is False
+    np.testing.assert_array_equal(back.predict_proba(_x(c=c)), old.predict_proba(_x(c=c)))

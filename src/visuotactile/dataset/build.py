@@ -78,6 +78,11 @@ class BuildConfig:
 
 
 # ----------------------------------------------------------------------------- sources
+#: spec kind of each geometric-shapes variant (the continuous set keeps the original kind,
+#: so specs and builds from before the variants existed are unchanged)
+_SHAPE_KINDS = {"continuous": "shape", "hypotheses": "shape_hypotheses"}
+
+
 def mesh_specs(meshes: Optional[str] = None, shapes: Optional[int] = None,
                procedural: Optional[int] = None, seed: int = 0,
                shapes_variant: str = "continuous") -> list:
@@ -104,17 +109,14 @@ def mesh_specs(meshes: Optional[str] = None, shapes: Optional[int] = None,
     n = shapes if shapes is not None else procedural
     if n < 1:
         raise InputError(f"number of objects must be at least 1; got {n}")
-    kind = "shape" if shapes is not None else "procedural"
+    kind = "procedural"
     if shapes is not None:
-        from ..objects.shapes import VARIANTS, hypothesis_shapes
-        if shapes_variant not in VARIANTS:
-            raise InputError(f"unknown shapes variant {shapes_variant!r}; expected one of "
-                             f"{', '.join(VARIANTS)}")
-        if shapes_variant == "hypotheses":
-            kind = "shape_hypotheses"  # the continuous set keeps the original kind
-            if n > len(hypothesis_shapes()):
-                raise InputError(f"the hypotheses shapes set has {len(hypothesis_shapes())} "
-                                 f"objects; asked for {n}")
+        from ..objects.shapes import check_variant, hypothesis_shapes
+        kind = _SHAPE_KINDS[check_variant(shapes_variant)]
+        available = len(hypothesis_shapes()) if shapes_variant == "hypotheses" else n
+        if n > available:
+            raise InputError(f"the hypotheses shapes set has {available} objects; "
+                             f"asked for {n}")
     # Object i of a generator depends on (i, seed) only, not on how many are asked for.
     return [MeshSpec(f"{kind}_{i:05d}", kind, f"{i}:{seed}") for i in range(n)]
 
@@ -124,12 +126,12 @@ def load_spec(spec: MeshSpec):
     if spec.kind == "file":
         from ..objects.folder import load_mesh
         return load_mesh(spec.ref), None
-    if spec.kind in ("shape", "shape_hypotheses", "procedural"):
+    variants = {kind: variant for variant, kind in _SHAPE_KINDS.items()}
+    if spec.kind in variants or spec.kind == "procedural":
         index, seed = (int(x) for x in spec.ref.split(":"))
-        if spec.kind.startswith("shape"):
+        if spec.kind in variants:
             from ..objects.shapes import geometric_shape
-            variant = "hypotheses" if spec.kind == "shape_hypotheses" else "continuous"
-            return geometric_shape(index, seed, variant)[1], "shape"
+            return geometric_shape(index, seed, variants[spec.kind])[1], "shape"
         from ..objects.procedural import procedural_object
         return procedural_object(index, seed)[1], None
     raise InputError(f"unknown mesh source kind {spec.kind!r}")

@@ -31,7 +31,7 @@ from ..errors import InputError
 from ..grid import VoxelGrid, unpack
 
 __all__ = ["FORMAT_VERSION", "SPLITS", "SPLIT_CODES", "open_dataset", "read_config",
-           "split_rows", "view_grid"]
+           "mesh_names_by_split", "split_rows", "view_grid"]
 
 FORMAT_VERSION = 1
 #: split names in code order
@@ -68,6 +68,24 @@ def open_dataset(path):
 def read_config(f) -> dict:
     """The build configuration stored in an open triplet file."""
     return json.loads(f.attrs["config"])
+
+
+def mesh_names_by_split(path) -> dict:
+    """Names of a triplet file's training and holdout meshes, in the file's order.
+
+    Kept with trained weights, so that an evaluation can tell which meshes a network never
+    saw.
+
+    Returns
+    -------
+    dict
+        ``{"train_mesh": [...], "holdout_mesh": [...]}``.
+    """
+    with open_dataset(path) as f:
+        names = f["meshes/name"][:].astype(str)
+        codes = f["meshes/split"][:]
+    return {"train_mesh": names[codes == SPLIT_CODES["train"]].tolist(),
+            "holdout_mesh": names[codes == SPLIT_CODES["holdout_mesh"]].tolist()}
 
 
 def split_rows(f, split: str) -> np.ndarray:

@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 from ..errors import InputError
-from ..objects.shapes import VARIANTS
+from ..objects.shapes import check_variant
 
 __all__ = ["MODES", "run_shapes_experiment", "shapes_markdown", "run_cli"]
 
@@ -76,13 +76,12 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
         ``config`` and ``results``: mode -> split -> ``{"n", "jaccard", "jaccard_std"}``.
     """
     from ..dataset.build import BuildConfig, build_dataset, mesh_specs
+    from ..dataset.format import open_dataset, read_config
     from ..train import train
     from .evaluate import write_json, write_text
     from .grid_scores import split_scores
 
-    if variant not in VARIANTS:
-        raise InputError(f"unknown shapes variant {variant!r}; expected one of "
-                         f"{', '.join(VARIANTS)}")
+    check_variant(variant)
     n_shapes = DEFAULT_SHAPES[variant] if n_shapes is None else int(n_shapes)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -91,10 +90,8 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
     cfg = BuildConfig(source=f"shapes:{n_shapes}:{variant}", views_per_mesh=views_per_mesh,
                       seed=seed)
     if data.exists():
-        import h5py
-
-        with h5py.File(data, "r") as f:
-            have = json.loads(f.attrs["config"])
+        with open_dataset(data) as f:
+            have = read_config(f)
         want = json.loads(cfg.to_json())
         if have != want:
             raise InputError(f"{data} was built with {have}, not {want}; delete it or choose "
@@ -146,15 +143,17 @@ def shapes_markdown(result: dict) -> str:
         lines.append(f"| {mode} | " + " | ".join(cells) + f" | {paper if paper else '-'} |")
     c = result["config"]
     lines.append("")
-    lines.append(f"{c.get('variant', 'continuous')} set, {c['n_shapes']} shapes x {c['views_per_mesh']} views, {c['arch']} "
-                 f"(width {c['width'] or 1.0}), {c['steps']} steps for depth+tactile, "
+    lines.append(f"{c.get('variant', 'continuous')} set, {c['n_shapes']} shapes x "
+                 f"{c['views_per_mesh']} views, {c['arch']} (width {c['width'] or 1.0}), "
+                 f"{c['steps']} steps for depth+tactile, "
                  f"{c.get('single_steps', c['steps'])} for one modality, lr {c['lr']} "
                  f"({c.get('schedule', 'constant')}), seed {c['seed']}")
     return "\n".join(lines) + "\n"
 
 
 def run_cli(args) -> int:
-    r = run_shapes_experiment(args.out, variant=args.variant, n_shapes=args.shapes, views_per_mesh=args.views_per_mesh,
+    r = run_shapes_experiment(args.out, variant=args.variant, n_shapes=args.shapes,
+                              views_per_mesh=args.views_per_mesh,
                               steps=args.steps, single_steps=args.single_steps,
                               lr=args.lr, schedule=args.schedule,
                               arch=args.arch, width=args.width, seed=args.seed,

@@ -64,6 +64,7 @@ from ..errors import InputError
 
 __all__ = [
     "VARIANTS",
+    "check_variant",
     "HYPOTHESIS_WIDTH",
     "HYPOTHESIS_DEPTHS",
     "hypothesis_shapes",
@@ -205,6 +206,14 @@ def shape_pairs() -> list[tuple[str, str, str]]:
     return [(s, f, b) for s in SECTIONS for f in PRIMITIVES[s] for b in PRIMITIVES[s] if f != b]
 
 
+def check_variant(variant: str) -> str:
+    """Return ``variant`` if it names a set of :data:`VARIANTS`, else raise InputError."""
+    if variant not in VARIANTS:
+        raise InputError(f"unknown shapes variant {variant!r}; expected one of "
+                         f"{', '.join(VARIANTS)}")
+    return variant
+
+
 def hypothesis_shapes() -> list[dict]:
     """Every object of the ``"hypotheses"`` variant, as keyword arguments of
     :func:`two_part_shape`, in a fixed order.
@@ -239,9 +248,9 @@ def geometric_shape(index: int, seed: int = 0,
     ``variant="hypotheses"``: object ``index`` of :func:`hypothesis_shapes` in an order
     shuffled by the seed; ``index`` must be below 256.
 
-    ``variant="continuous"``: each run of 60 consecutive indices covers every (section, front, back) combination of
-    :func:`shape_pairs` once, in an order shuffled by the seed; the sizes are drawn at
-    random: widths and the total depth in :data:`SIZE_RANGE`.
+    ``variant="continuous"``: each run of 60 consecutive indices covers every (section,
+    front, back) combination of :func:`shape_pairs` once, in an order shuffled by the seed;
+    the sizes are drawn at random: widths and the total depth in :data:`SIZE_RANGE`.
 
     Parameters
     ----------
@@ -262,10 +271,7 @@ def geometric_shape(index: int, seed: int = 0,
     index = int(index)
     if index < 0:
         raise InputError(f"shape index must be >= 0; got {index}")
-    if variant not in VARIANTS:
-        raise InputError(f"unknown shapes variant {variant!r}; expected one of "
-                         f"{', '.join(VARIANTS)}")
-    if variant == "hypotheses":
+    if check_variant(variant) == "hypotheses":
         table = hypothesis_shapes()
         if index >= len(table):
             raise InputError(f"the hypotheses set has {len(table)} objects; got index {index}")
