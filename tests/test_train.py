@@ -127,6 +127,21 @@ def test_resume_continues_the_step_count_and_the_log(splits, tmp_path):
         train(splits, out, steps=10, **dict(kw, lr=1e-4))
 
 
+def test_a_run_recorded_before_a_hyper_parameter_existed_resumes(splits, tmp_path):
+    # VTNet gained ``skip`` after runs were written; a run without the key trained the
+    # network without it (VTNet.added_hparams) and resumes as such, not under the new default
+    kw = dict(batch_size=4, lr=1e-3, eval_every=2, eval_batches=1, seed=3, threads=1)
+    out = tmp_path / "m.pt"
+    train(splits, out, steps=2, hparams=dict(SMALL, skip=False), **kw)
+    last = run_paths(out)[1]
+    rec = torch.load(last, weights_only=False)
+    del rec["meta"]["config"]["hparams"]["skip"]
+    torch.save(rec, last)
+    assert train(splits, out, steps=4, hparams=dict(SMALL, skip=False), **kw).step == 4
+    with pytest.raises(InputError, match="another configuration"):
+        train(splits, out, steps=6, hparams=SMALL, **kw)       # skip=True is another network
+
+
 def test_cosine_schedule_decays_to_zero_and_resumes_on_the_same_curve(splits, tmp_path):
     from visuotactile.train import _lr_at
 

@@ -100,6 +100,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tactile", default=None, help="tactile CLOUD")
     p.add_argument("--method", default="cnn")
     p.add_argument("--model", default=None, help="MODEL.pt (default: the shipped weights)")
+    p.add_argument("--symmetric", action="store_true",
+                   help="network methods: average the network over the grid's 8 mirror images "
+                        "(more accurate, about 8x the network's time)")
     p.add_argument("--out", required=True, help="output MESH (.ply, .obj, .stl)")
     p.add_argument("--report", default=None, help="write a JSON report with timings")
     p.set_defaults(func=_dispatch("completion.command"))
@@ -154,7 +157,10 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--modes", nargs="+", choices=["tactile", "depth", "depth+tactile"],
                    default=None, help="train and score only these input modes")
     e.add_argument("--arch", default=None)
-    e.add_argument("--width", type=float, default=0.5)
+    e.add_argument("--width", type=float, default=0.5,
+                   help="width factor of the depth+tactile network")
+    e.add_argument("--single-width", type=float, default=0.5,
+                   help="width factor of the touch-only and depth-only networks")
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--workers", type=int, default=2)
     e.add_argument("--threads", type=int, default=None)

@@ -436,6 +436,10 @@ def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, sc
         try:
             state = load_checkpoint(last_path)
             old = state.get("meta", {}).get("config")
+            if isinstance(old, dict) and isinstance(old.get("hparams"), dict):
+                # a hyper-parameter added since the run began is recorded as the value that
+                # rebuilds the network it trained (models.registry.rebuild_model)
+                old = {**old, "hparams": {**type(net).added_hparams, **old["hparams"]}}
             if old != config or "training" not in state:
                 raise InputError(f"{last_path} holds a run of another configuration ({old}); "
                                  f"this run is {config}. Delete it to start over, or choose "

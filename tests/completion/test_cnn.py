@@ -31,6 +31,21 @@ def test_separate_channels_keep_touch_apart(sphere_view):
     np.testing.assert_array_equal(x[0, 1] > 0.5, v.grid.voxelize(v.tactile))
 
 
+def test_symmetric_runs_the_network_once_on_the_eight_mirror_images(sphere_view):
+    v = sphere_view
+    net = DilateBehind()
+    c = complete(v.depth, v.tactile, method="cnn", model=net, symmetric=True)
+    (x,) = net.inputs                                   # one batched call
+    assert x.shape == (8, 1, 40, 40, 40)
+    expected = v.grid.voxelize(v.depth) | v.grid.voxelize(v.tactile)
+    np.testing.assert_array_equal(x[0, 0] > 0.5, expected)       # the identity first
+    np.testing.assert_array_equal(x[1, 0] > 0.5, expected[:, ::-1])  # then flip y
+    # a network that commutes with the mirrors (DilateBehind only acts along z) gives the
+    # same completion either way
+    once = complete(v.depth, v.tactile, method="cnn", model=DilateBehind())
+    np.testing.assert_allclose(c.probabilities, once.probabilities, atol=1e-6)
+
+
 def test_depth_cnn_never_sees_the_touches(sphere_view):
     v = sphere_view
     net = DilateBehind(input_mode="depth")

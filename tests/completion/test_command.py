@@ -40,15 +40,20 @@ def test_complete_writes_a_mesh_and_a_report(tmp_path, clouds, capsys):
     assert "wrote" in stdout
 
 
-def test_complete_with_a_network(tmp_path, clouds, capsys, monkeypatch):
+@pytest.mark.parametrize("symmetric", [False, True])
+def test_complete_with_a_network(tmp_path, clouds, capsys, monkeypatch, symmetric):
     from visuotactile.completion import cnn
 
-    monkeypatch.setattr(cnn, "_load", lambda name, mtime: DilateBehind())
-    out = tmp_path / "mesh.obj"
+    net = DilateBehind()
+    monkeypatch.setattr(cnn, "_load", lambda name, mtime: net)
+    out, rep = tmp_path / "mesh.obj", tmp_path / "r.json"
     rc, _, err = run(capsys, "--depth", clouds[0], "--tactile", clouds[1], "--model", "stand-in",
-                     "--out", out)
+                     "--out", out, "--report", rep, *(["--symmetric"] if symmetric else []))
     assert rc == 0, err
     assert len(trimesh.load(out, force="mesh").faces) > 0
+    (x,) = net.inputs
+    assert len(x) == (8 if symmetric else 1)          # eight mirror images in one call
+    assert json.loads(rep.read_text())["symmetric"] is symmetric
 
 
 def test_warnings_go_to_stderr(tmp_path, sphere_view, capsys):
@@ -82,11 +87,14 @@ def _bad_inputs(tmp_path, sphere_view):
         "bad method": (["--depth", d / "ok.npy", "--method", "magic"], "magic"),
         "model for a baseline": (["--depth", d / "ok.npy", "--method", "gpis", "--model", "x.pt"],
                                  "--model"),
+        "mirrors for a baseline": (["--depth", d / "ok.npy", "--method", "gpis", "--symmetric"],
+                                   "--symmetric applies to the network methods"),
     }
 
 
 @pytest.mark.parametrize("case", ["empty", "all-nan", "one point", "millimetres", "touch outside",
-                                  "unreadable", "missing", "bad method", "model for a baseline"])
+                                  "unreadable", "missing", "bad method", "model for a baseline",
+                                  "mirrors for a baseline"])
 def test_bad_input_is_one_line_exit_2_and_no_file(tmp_path, sphere_view, capsys, case):
     argv, fragment = _bad_inputs(tmp_path, sphere_view)[case]
     out, rep = tmp_path / "out" / "mesh.ply", tmp_path / "out" / "report.json"

@@ -8,6 +8,7 @@ from visuotactile.cli import main
 from visuotactile.dataset.build import BuildConfig, build_dataset, mesh_specs
 from visuotactile.experiments.grid_scores import split_jaccard
 from visuotactile.grid import unpack
+from visuotactile.models.checkpoint import load_checkpoint
 
 
 class DepthIsTheAnswer:
@@ -37,14 +38,21 @@ def test_split_jaccard_matches_a_direct_computation(tmp_path):
 def test_shapes_experiment_command_runs_end_to_end(tmp_path, capsys):
     out = tmp_path / "shapes"
     args = ["experiment", "shapes", "--out", str(out), "--shapes", "5", "--views-per-mesh", "2",
-            "--steps", "3", "--single-steps", "2", "--width", "0.25", "--workers", "1", "--threads", "1"]
+            "--steps", "3", "--single-steps", "2", "--width", "0.25", "--single-width", "0.125",
+            "--workers", "1", "--threads", "1"]
     assert main(args) == 0
     res = json.loads((out / "hypotheses_results.json").read_text())
     assert res["config"]["variant"] == "hypotheses" and res["config"]["schedule"] == "cosine"
     assert set(res["results"]) == {"tactile", "depth", "depth+tactile"}
-    for per_split in res["results"].values():
+    assert set(res["results_symmetric"]) == set(res["results"])
+    for per_split in (*res["results"].values(), *res["results_symmetric"].values()):
         assert 0.0 <= per_split["holdout_mesh"]["jaccard"] <= 1.0
-    assert "| depth+tactile |" in (out / "hypotheses_results.md").read_text()
+    table = (out / "hypotheses_results.md").read_text()
+    assert "| depth+tactile |" in table and "| depth+tactile, mirror-averaged |" in table
+    assert "width 0.25 for depth+tactile, 0.125 for one modality" in table
+    widths = {m: load_checkpoint(out / f"hypotheses_{m}.pt")["hparams"]["width"]
+              for m in ("depth", "tactile", "depth_tactile")}
+    assert widths == {"depth": 0.125, "tactile": 0.125, "depth_tactile": 0.25}
     assert "holdout_mesh" in capsys.readouterr().out
     assert (out / "hypotheses_depth_tactile.pt").is_file()
     steps = {m: max(int(r.split(",")[0]) for r in

@@ -72,7 +72,8 @@ def network_input(model, depth_occ: np.ndarray, tactile_occ: np.ndarray) -> np.n
     return make_input(depth_occ, tactile_occ, input_mode=mode, channels=channels)[None]
 
 
-def _run(depth, tactile, grid, sw, model, surface, surface_options, use_touch: bool):
+def _run(depth, tactile, grid, sw, model, surface, surface_options, use_touch: bool,
+         symmetric: bool):
     warnings = []
     with sw("voxelize"):
         depth_occ = grid.voxelize(depth)
@@ -85,7 +86,12 @@ def _run(depth, tactile, grid, sw, model, surface, surface_options, use_touch: b
                         "the surface")
     with sw("network"):
         x = network_input(net, depth_occ, tactile_occ)
-        prob = np.asarray(net.predict_proba(x), dtype=np.float32)
+        if symmetric:
+            from ..models.symmetry import average_over_symmetries
+
+            prob = average_over_symmetries(net.predict_proba, x)
+        else:
+            prob = np.asarray(net.predict_proba(x), dtype=np.float32)
     if prob.shape != (1,) + grid.shape:
         raise InputError(f"the network returned probabilities of shape {prob.shape}; expected "
                          f"(1, {grid.dim}, {grid.dim}, {grid.dim})")
@@ -102,7 +108,7 @@ def _run(depth, tactile, grid, sw, model, surface, surface_options, use_touch: b
 
 @register("cnn")
 def complete_cnn(depth, tactile, grid, sw, *, model=None, surface: str = "carved",
-                 surface_options: dict | None = None) -> Completion:
+                 surface_options: dict | None = None, symmetric: bool = False) -> Completion:
     """The paper's method: a 3D CNN on the merged depth and touch occupancy.
 
     Parameters
@@ -119,20 +125,28 @@ def complete_cnn(depth, tactile, grid, sw, *, model=None, surface: str = "carved
         Surface extractor (:data:`visuotactile.completion.surface.SURFACES`).
     surface_options : dict, optional
         Options of the extractor.
+    symmetric : bool
+        Average the network over the grid's eight mirror images of the input
+        (:mod:`visuotactile.models.symmetry`): more accurate (+0.015 of 40^3 Jaccard on
+        held-out YCB meshes), for eight forward passes batched into one (about three times
+        the network's time), which takes the method past its 100 ms budget on two cores;
+        off by default.
 
     Returns
     -------
     Completion
     """
-    return _run(depth, tactile, grid, sw, model, surface, surface_options, use_touch=True)
+    return _run(depth, tactile, grid, sw, model, surface, surface_options, use_touch=True,
+                symmetric=symmetric)
 
 
 @register("depth-cnn")
 def complete_depth_cnn(depth, tactile, grid, sw, *, model=None, surface: str = "carved",
-                       surface_options: dict | None = None) -> Completion:
+                       surface_options: dict | None = None, symmetric: bool = False) -> Completion:
     """Varley et al. 2017: the CNN on depth alone; touches are ignored.
 
     Parameters are those of :func:`complete_cnn`; the default network is the shipped
     depth-only one (``"depth-cnn"``).
     """
-    return _run(depth, tactile, grid, sw, model, surface, surface_options, use_touch=False)
+    return _run(depth, tactile, grid, sw, model, surface, surface_options, use_touch=False,
+                symmetric=symmetric)

@@ -30,6 +30,7 @@ def report(result, args) -> dict:
         "depth": str(args.depth),
         "tactile": None if args.tactile is None else str(args.tactile),
         "model": args.model,
+        "symmetric": bool(getattr(args, "symmetric", False)),
         "out": str(args.out),
         "grid": None if result.grid is None else result.grid.to_dict(),
         "mesh": {"vertices": int(len(mesh.vertices)), "faces": int(len(mesh.faces)),
@@ -53,12 +54,16 @@ def run_cli(args) -> int:
     if out.suffix.lower() not in io.MESH_FORMATS:
         raise InputError(f"--out {out}: unknown mesh extension {out.suffix!r}; expected one of "
                          f"{', '.join(io.MESH_FORMATS)}")
-    if args.model is not None and args.method not in NETWORK_METHODS:
-        raise InputError(f"--model applies to the network methods ({', '.join(NETWORK_METHODS)}); "
-                         f"method {args.method!r} takes none")
+    symmetric = bool(getattr(args, "symmetric", False))
+    for flag, given in (("--model", args.model is not None), ("--symmetric", symmetric)):
+        if given and args.method not in NETWORK_METHODS:
+            raise InputError(f"{flag} applies to the network methods "
+                             f"({', '.join(NETWORK_METHODS)}); method {args.method!r} takes none")
     depth = io.read_cloud(args.depth)
     tactile = None if args.tactile is None else io.read_cloud(args.tactile)
     options = {} if args.model is None else {"model": args.model}
+    if symmetric:
+        options["symmetric"] = True
     result = complete(depth, tactile, method=args.method, **options)
     for warning in result.warnings:
         print(f"visuotactile complete: warning: {warning}", file=sys.stderr)

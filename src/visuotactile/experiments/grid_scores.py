@@ -15,7 +15,7 @@ __all__ = ["split_jaccard", "split_scores"]
 
 
 def split_jaccard(model, data, split: str, batch_size: int = 32, max_views=None,
-                  touch_seed: int = 0) -> dict:
+                  touch_seed: int = 0, symmetric: bool = False) -> dict:
     """Mean 40^3 Jaccard of a network on one split.
 
     Parameters
@@ -31,6 +31,10 @@ def split_jaccard(model, data, split: str, batch_size: int = 32, max_views=None,
         Score an evenly spaced subset of at most this many views.
     touch_seed : int
         The stored touches are used (no augmentation); kept for symmetry with training.
+    symmetric : bool
+        Score the network averaged over the grid's mirror images
+        (:func:`visuotactile.models.symmetry.average_over_symmetries`), as ``complete``
+        runs it by default; False scores one forward pass, as the paper did.
 
     Returns
     -------
@@ -41,6 +45,7 @@ def split_jaccard(model, data, split: str, batch_size: int = 32, max_views=None,
 
     from ..dataset.torch_dataset import TripletDataset
     from ..models import load_model
+    from ..models.symmetry import average_over_symmetries
 
     net = load_model(model) if isinstance(model, (str, bytes)) or hasattr(model, "__fspath__") else model
     ds = TripletDataset(data, split, inputs=net.input_mode, channels=net.channels)
@@ -52,7 +57,8 @@ def split_jaccard(model, data, split: str, batch_size: int = 32, max_views=None,
         items = [ds[int(i)] for i in idx[start:start + batch_size]]
         x = torch.stack([a for a, _ in items]).numpy()
         y = torch.stack([b for _, b in items]).numpy() > 0.5
-        pred = net.predict_proba(x) >= 0.5
+        prob = average_over_symmetries(net.predict_proba, x) if symmetric else net.predict_proba(x)
+        pred = prob >= 0.5
         inter = (pred & y).reshape(len(y), -1).sum(1)
         union = (pred | y).reshape(len(y), -1).sum(1)
         scores.extend(np.where(union > 0, inter / np.maximum(union, 1), 1.0).tolist())
@@ -61,11 +67,11 @@ def split_jaccard(model, data, split: str, batch_size: int = 32, max_views=None,
             "jaccard_std": float(s.std()) if len(s) else float("nan")}
 
 
-def split_scores(model, data, splits=SPLITS, max_views=None) -> dict:
+def split_scores(model, data, splits=SPLITS, max_views=None, symmetric: bool = False) -> dict:
     """:func:`split_jaccard` on every split that has views."""
     out = {}
     for split in splits:
-        r = split_jaccard(model, data, split, max_views=max_views)
+        r = split_jaccard(model, data, split, max_views=max_views, symmetric=symmetric)
         if r["n"]:
             out[split] = r
     return out

@@ -37,7 +37,7 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
                           views_per_mesh: int = 20, steps: int = 10_000,
                           single_steps: int = 2000,
                           lr: float = 1e-3, schedule: str = "cosine", arch=None, width=0.5,
-                          seed: int = 0,
+                          single_width=0.5, seed: int = 0, symmetric: bool = True,
                           workers: int = 2, threads=None, modes=MODES,
                           progress=None) -> dict:
     """Build the shapes set, train one network per input mode, score every split.
@@ -59,8 +59,16 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
         (depth only on the hypotheses set: holdout-mesh Jaccard 0.808 at step 500, 0.798 at
         1000, while training Jaccard still rose), so the CPU goes to the fused network; the
         best holdout checkpoint of each is scored.
-    lr, schedule, arch, width, seed
+    lr, schedule, arch, seed
         Training settings shared by the three networks (see :func:`visuotactile.train.train`).
+    width : float, optional
+        Width factor of the depth-and-touch network (None: the architecture's default).
+    single_width : float, optional
+        Width factor of the touch-only and depth-only networks, which are limited by what
+        one modality tells, not by their size.
+    symmetric : bool
+        Also score every network averaged over the grid's mirror images
+        (:mod:`visuotactile.models.symmetry`), in ``results_symmetric``.
     workers : int
         Dataset build processes.
     threads : int, optional
@@ -73,7 +81,8 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
     Returns
     -------
     dict
-        ``config`` and ``results``: mode -> split -> ``{"n", "jaccard", "jaccard_std"}``.
+        ``config`` and ``results``: mode -> split -> ``{"n", "jaccard", "jaccard_std"}``;
+        ``results_symmetric`` likewise, if asked for.
     """
     from ..dataset.build import BuildConfig, build_dataset, mesh_specs
     from ..dataset.format import open_dataset, read_config
@@ -99,23 +108,28 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
     else:
         build_dataset(mesh_specs(shapes=n_shapes, seed=seed, shapes_variant=variant), data,
                       cfg, workers=workers, progress=progress)
-    hparams = {"width": width} if width is not None else None
-    results, timing = {}, {}
+    results, mirrored, timing = {}, {}, {}
     for mode in modes:
         ckpt = out / f"{variant}_{mode.replace('+', '_')}.pt"
-        n_steps = steps if mode == "depth+tactile" else single_steps
-        train(data, ckpt, inputs=mode, arch=arch, hparams=hparams, steps=n_steps, lr=lr,
-              schedule=schedule, touch_augment=(mode != "depth"), seed=seed, threads=threads,
-              progress=progress)
+        fused = mode == "depth+tactile"
+        w = width if fused else single_width
+        train(data, ckpt, inputs=mode, arch=arch, hparams=None if w is None else {"width": w},
+              steps=steps if fused else single_steps, lr=lr, schedule=schedule,
+              touch_augment=(mode != "depth"), seed=seed, threads=threads, progress=progress)
         results[mode] = split_scores(ckpt, data)
+        if symmetric:
+            mirrored[mode] = split_scores(ckpt, data, symmetric=True)
         timing[mode] = _training_wall(ckpt)
     result = {"config": {"variant": variant, "n_shapes": n_shapes,
                          "views_per_mesh": views_per_mesh, "steps": steps,
                          "single_steps": single_steps, "lr": lr, "schedule": schedule,
-                         "arch": arch or "vtnet", "width": width, "seed": seed,
+                         "arch": arch or "vtnet", "width": width,
+                         "single_width": single_width, "seed": seed,
                          "data": str(data), "wall_s": time.perf_counter() - t0,
                          "train_wall_s": timing},  # training only, from the logs
               "results": results, "paper": PAPER}
+    if symmetric:
+        result["results_symmetric"] = mirrored
     write_json(out / f"{variant}_results.json", result)
     write_text(out / f"{variant}_results.md", shapes_markdown(result))
     return result
@@ -137,15 +151,25 @@ def shapes_markdown(result: dict) -> str:
     splits = ("train", "holdout_view", "holdout_mesh")
     lines = ["| inputs | " + " | ".join(splits) + " | paper (holdout) |",
              "|---|" + "---|" * (len(splits) + 1)]
-    for mode, per_split in result["results"].items():
+    rows = [(mode, per_split, result.get("paper", PAPER).get(mode))
+            for mode, per_split in result["results"].items()]
+    rows += [(f"{mode}, mirror-averaged", per_split, None)
+             for mode, per_split in result.get("results_symmetric", {}).items()]
+    for name, per_split, paper in rows:
         cells = [f"{per_split[s]['jaccard']:.3f}" if s in per_split else "-" for s in splits]
-        paper = result.get("paper", PAPER).get(mode)
-        lines.append(f"| {mode} | " + " | ".join(cells) + f" | {paper if paper else '-'} |")
+        lines.append(f"| {name} | " + " | ".join(cells) + f" | {paper if paper else '-'} |")
     c = result["config"]
+    width = c["width"] or 1.0
+    single = c.get("single_width", c["width"]) or 1.0
+    if "results_symmetric" in result:
+        lines.append("")
+        lines.append("mirror-averaged: the same networks, their probabilities averaged over the "
+                     "grid's 8 mirror images of each input (visuotactile.models.symmetry)")
     lines.append("")
     lines.append(f"{c.get('variant', 'continuous')} set, {c['n_shapes']} shapes x "
-                 f"{c['views_per_mesh']} views, {c['arch']} (width {c['width'] or 1.0}), "
-                 f"{c['steps']} steps for depth+tactile, "
+                 f"{c['views_per_mesh']} views, {c['arch']} (width {width}"
+                 + (f" for depth+tactile, {single} for one modality" if single != width else "")
+                 + f"), {c['steps']} steps for depth+tactile, "
                  f"{c.get('single_steps', c['steps'])} for one modality, lr {c['lr']} "
                  f"({c.get('schedule', 'constant')}), seed {c['seed']}")
     return "\n".join(lines) + "\n"
@@ -156,7 +180,8 @@ def run_cli(args) -> int:
                               views_per_mesh=args.views_per_mesh,
                               steps=args.steps, single_steps=args.single_steps,
                               lr=args.lr, schedule=args.schedule,
-                              arch=args.arch, width=args.width, seed=args.seed,
+                              arch=args.arch, width=args.width,
+                              single_width=args.single_width, seed=args.seed,
                               workers=args.workers, threads=args.threads,
                               modes=args.modes or MODES)
     print(shapes_markdown(r))

@@ -1,0 +1,123 @@
+"""The grid's mirror symmetries, and test-time averaging of a network over them.
+
+The 40^3 grid (REFERENCE.md section 2) is centred on the depth cloud's bounding box in x
+and y: the box centre maps to voxel coordinate 20, so the point ``c + u`` falls in voxel
+``floor(20 + u / size)`` and its mirror image ``c - u`` in ``39 - floor(20 + u / size)``
+(unless ``20 + u / size`` is a whole number: only the one or two points at the ends of the
+box's longest side, which sit exactly on voxel faces). Mirroring the scene in x or y, or
+swapping x and y, therefore maps the grid onto itself voxel for voxel, the input and the
+ground truth alike, and a mirrored scene is as
+physical as the original (a pinhole camera sees the mirror image of the mirrored scene).
+Depth (z) has no such symmetry: the camera is on one side. The eight maps (the symmetries
+of a square: optional swap, then optional flips) form the group :data:`SYMMETRIES`.
+
+A network trained on views of every yaw has seen all eight kinds of scene, but its
+errors are not symmetric; averaging its probabilities over the eight mirror images of
+the input (test-time augmentation; Krizhevsky, Sutskever and Hinton 2012, Sec. 4.1;
+Simonyan and Zisserman 2015, Sec. 3.2) cancels part of them. The completions of this
+project are mostly wrong on boundary voxels, where the network is unsure; averaged, the
+shipped ``cnn`` gains 0.015 of 40^3 Jaccard on fresh views of the YCB meshes it never saw
+(0.790 to 0.805, better on two views in three; ``benchmarks/bench_symmetry.py``) and the
+geometric-shapes network 0.004, for eight forward passes batched into one (about three
+times the time of one pass at batch 1).
+
+Examples
+--------
+>>> import numpy as np
+>>> a = np.arange(8).reshape(2, 2, 2)
+>>> all(np.array_equal(invert_symmetry(apply_symmetry(a, s), s), a) for s in SYMMETRIES)
+True
+>>> float(average_over_symmetries(lambda x: x[:, 0] * 0.5, np.ones((1, 1, 2, 2, 2))).max())
+0.5
+"""
+from __future__ import annotations
+
+from typing import Callable, NamedTuple
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["Symmetry", "SYMMETRIES", "apply_symmetry", "invert_symmetry",
+           "average_over_symmetries"]
+
+
+class Symmetry(NamedTuple):
+    """One mirror map of the grid: swap x and y first (if ``swap``), then flip x, flip y."""
+
+    swap: bool
+    flip_x: bool
+    flip_y: bool
+
+
+#: the eight symmetries of the grid's x-y square; the first is the identity
+SYMMETRIES = tuple(Symmetry(s, fx, fy) for s in (False, True) for fx in (False, True)
+                   for fy in (False, True))
+
+
+def apply_symmetry(a: np.ndarray, sym: Symmetry) -> np.ndarray:
+    """Map an array whose last three axes are the grid's ``(x, y, z)``.
+
+    Parameters
+    ----------
+    a : (..., X, Y, Z) array
+        Inputs ``[B, C, 40, 40, 40]``, probabilities ``[B, 40, 40, 40]`` or one grid.
+    sym : Symmetry
+
+    Returns
+    -------
+    array
+        A view of ``a`` (no copy).
+    """
+    if a.ndim < 3:
+        raise InputError(f"need an array whose last three axes are x, y, z; got shape {a.shape}")
+    if sym.swap:
+        a = np.swapaxes(a, -3, -2)
+    if sym.flip_x:
+        a = a[..., ::-1, :, :]
+    if sym.flip_y:
+        a = a[..., :, ::-1, :]
+    return a
+
+
+def invert_symmetry(a: np.ndarray, sym: Symmetry) -> np.ndarray:
+    """The inverse map of :func:`apply_symmetry` (flips first, then the swap)."""
+    if sym.flip_y:
+        a = a[..., :, ::-1, :]
+    if sym.flip_x:
+        a = a[..., ::-1, :, :]
+    if sym.swap:
+        a = np.swapaxes(a, -3, -2)
+    return a
+
+
+def average_over_symmetries(predict: Callable[[np.ndarray], np.ndarray],
+                            x: np.ndarray) -> np.ndarray:
+    """Mean of ``predict`` over the eight mirror images of each input, mapped back.
+
+    Parameters
+    ----------
+    predict : callable
+        ``[N, C, X, Y, Z] -> [N, X, Y, Z]`` probabilities, e.g. a network's
+        :meth:`~visuotactile.models.CompletionNet.predict_proba`. It is called once, on the
+        ``8 * B`` mirrored inputs, so its own batching bounds the memory.
+    x : (B, C, X, Y, Z) array
+        With X == Y (a swap must keep the shape).
+
+    Returns
+    -------
+    (B, X, Y, Z) float32
+    """
+    x = np.asarray(x, dtype=np.float32)
+    if x.ndim != 5 or x.shape[2] != x.shape[3]:
+        raise InputError(f"need inputs of shape (B, C, X, X, Z); got {x.shape}")
+    b = len(x)
+    stacked = np.concatenate([np.ascontiguousarray(apply_symmetry(x, s)) for s in SYMMETRIES])
+    p = np.asarray(predict(stacked), dtype=np.float32)
+    if p.shape != (len(stacked),) + x.shape[2:]:
+        raise InputError(f"predict returned shape {p.shape}; expected "
+                         f"{(len(stacked),) + x.shape[2:]}")
+    out = np.zeros((b,) + x.shape[2:], dtype=np.float32)
+    for k, s in enumerate(SYMMETRIES):
+        out += invert_symmetry(p[k * b:(k + 1) * b], s)
+    return out / len(SYMMETRIES)
