@@ -11,7 +11,10 @@ by the virtual camera and touched by Algorithm 1. Without shipped weights or ``-
 CNN methods run a freshly initialised network of the default architecture, which costs the
 same time as a trained one.
 
-Run: ``python benchmarks/bench_completion.py [--threads 2] [--repeats 7] [--out FILE.json]``
+With ``--symmetric`` the CNN methods are also timed averaged over the grid's eight mirror
+images (``complete(..., symmetric=True)``, rows ``cnn+mirrors``), which has no target.
+
+Run: ``python benchmarks/bench_completion.py [--threads 2] [--repeats 7] [--symmetric] [--out FILE.json]``
 """
 from __future__ import annotations
 
@@ -92,6 +95,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--gpis-repeats", type=int, default=3, help="GPIS takes seconds a run")
     ap.add_argument("--threads", type=int, default=2, help="torch threads (the target is 2 cores)")
+    ap.add_argument("--symmetric", action="store_true",
+                    help="also time the CNN methods averaged over the 8 mirror images")
     ap.add_argument("--out", type=Path, default=None, help="write the results as JSON")
     args = ap.parse_args(argv)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
@@ -107,7 +112,10 @@ def main(argv=None) -> int:
     print(f"view: {args.mesh.stem if args.mesh.is_file() else 'capsule'}, {len(depth)} depth points, "
           f"{len(touches)} touches, {args.threads} torch threads")
     results = {}
-    for method in methods:
+    runs = [(m, False) for m in methods]
+    if args.symmetric:
+        runs += [(m, True) for m in methods if m in ("cnn", "depth-cnn")]
+    for method, symmetric in runs:
         options, note = {}, ""
         if method in ("cnn", "depth-cnn"):
             from visuotactile.errors import InputError
@@ -117,16 +125,19 @@ def main(argv=None) -> int:
             except InputError as exc:
                 print(f"bench_completion: {exc}", file=sys.stderr)
                 return 2
+        if symmetric:
+            options["symmetric"] = True
         repeats = args.gpis_repeats if method == "gpis" else args.repeats
         r = time_method(method, depth, touches, repeats, **options)
         r["network"] = note or None
-        results[method] = r
-        target = TARGETS.get(method)
+        row = method + ("+mirrors" if symmetric else "")
+        results[row] = r
+        target = None if symmetric else TARGETS.get(method)
         verdict = "" if target is None else (" (target %.0f ms: %s)" % (
             target * 1e3, "met" if r["median_s"] <= target else "MISSED"))
         stages = ", ".join(f"{k} {v * 1e3:.1f}" for k, v in r["stages_s"].items()
                            if k not in ("total", "wall"))
-        print(f"{method:12s} median {r['median_s'] * 1e3:8.1f} ms{verdict}  [{stages}]"
+        print(f"{row:16s} median {r['median_s'] * 1e3:8.1f} ms{verdict}  [{stages}]"
               + (f"  network: {note}" if note else ""), flush=True)
     if args.out:
         # written to a temporary name and renamed, so an interrupted run leaves no half file

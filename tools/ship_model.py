@@ -65,6 +65,7 @@ def main(argv=None) -> int:
     save_checkpoint(out, net, meta, half=True)
 
     scores = split_scores(str(out), args.data, max_views=args.max_views)
+    mirrored = split_scores(str(out), args.data, max_views=args.max_views, symmetric=True)
     with open_dataset(args.data) as f:
         data_config = read_config(f)
         n_views = {s: int((f["views/split"][:] == c).sum()) for c, s in enumerate(
@@ -84,11 +85,15 @@ def main(argv=None) -> int:
             "shared with other jobs",
             f"- package version: {version}",
             "", "## 40^3 Jaccard of the shipped file (output >= 0.5 against the truth)", "",
-            "| split | views scored | Jaccard | std |", "|---|---|---|---|"]
+            "| split | views scored | Jaccard | std | mirror-averaged (`symmetric=True`) |",
+            "|---|---|---|---|---|"]
     for split, r in scores.items():
-        card.append(f"| {split} | {r['n']} | {r['jaccard']:.3f} | {r['jaccard_std']:.3f} |")
+        card.append(f"| {split} | {r['n']} | {r['jaccard']:.3f} | {r['jaccard_std']:.3f} | "
+                    f"{mirrored[split]['jaccard']:.3f} |")
     card += ["", f"Scored with `python tools/ship_model.py` (at most {args.max_views} evenly "
-             "spaced views per split, the stored touches).", "",
+             "spaced views per split, the stored touches). Mirror-averaged: the network's "
+             "probabilities averaged over the grid's 8 mirror images of each input "
+             "(`visuotactile.models.symmetry`).", "",
              "Meshes held out of training (never seen): "
              + ", ".join(meta["mesh_splits"]["holdout_mesh"]) + ".", ""]
     out.with_suffix(".md").write_text("\n".join(card))

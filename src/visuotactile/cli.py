@@ -149,7 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--shapes", type=int, default=None,
                    help="number of objects (default: all 256 hypotheses, or 300 continuous)")
     e.add_argument("--views-per-mesh", type=int, default=20)
-    e.add_argument("--steps", type=int, default=10_000, help="steps of the depth+tactile network")
+    e.add_argument("--steps", type=int, default=6000, help="steps of the depth+tactile network")
     e.add_argument("--single-steps", type=int, default=2000,
                    help="steps of the touch-only and depth-only networks")
     e.add_argument("--lr", type=float, default=1e-3)
@@ -157,7 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--modes", nargs="+", choices=["tactile", "depth", "depth+tactile"],
                    default=None, help="train and score only these input modes")
     e.add_argument("--arch", default=None)
-    e.add_argument("--width", type=float, default=0.5,
+    e.add_argument("--width", type=float, default=1.0,
                    help="width factor of the depth+tactile network")
     e.add_argument("--single-width", type=float, default=0.5,
                    help="width factor of the touch-only and depth-only networks")

@@ -34,9 +34,9 @@ DEFAULT_SHAPES = {"hypotheses": 256, "continuous": 300}
 
 
 def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
-                          views_per_mesh: int = 20, steps: int = 10_000,
+                          views_per_mesh: int = 20, steps: int = 6000,
                           single_steps: int = 2000,
-                          lr: float = 1e-3, schedule: str = "cosine", arch=None, width=0.5,
+                          lr: float = 1e-3, schedule: str = "cosine", arch=None, width=1.0,
                           single_width=0.5, seed: int = 0, symmetric: bool = True,
                           workers: int = 2, threads=None, modes=MODES,
                           progress=None) -> dict:
