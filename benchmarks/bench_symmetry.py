@@ -37,25 +37,6 @@ def holdout_views(meshes: Path, views: int, out: Path, seed: int = 20261213) -> 
     return out
 
 
-def per_view_jaccard(net, data: Path, split: str, symmetric: bool) -> np.ndarray:
-    import torch
-
-    from visuotactile.dataset.torch_dataset import TripletDataset
-    from visuotactile.models.symmetry import average_over_symmetries
-
-    ds = TripletDataset(data, split, inputs=net.input_mode, channels=net.channels)
-    out = []
-    for start in range(0, len(ds), 32):
-        items = [ds[i] for i in range(start, min(start + 32, len(ds)))]
-        x = torch.stack([a for a, _ in items]).numpy()
-        y = torch.stack([b for _, b in items]).numpy() > 0.5
-        p = average_over_symmetries(net.predict_proba, x) if symmetric else net.predict_proba(x)
-        pred = (p >= 0.5).reshape(len(y), -1)
-        y = y.reshape(len(y), -1)
-        out.extend(((pred & y).sum(1) / np.maximum((pred | y).sum(1), 1)).tolist())
-    return np.asarray(out)
-
-
 def median_ms(fn, repeats: int) -> float:
     fn()
     times = []
@@ -80,6 +61,7 @@ def main(argv=None) -> int:
     import torch
 
     from visuotactile.errors import InputError
+    from visuotactile.experiments.grid_scores import view_jaccards
     from visuotactile.models import load_model
     from visuotactile.models.symmetry import average_over_symmetries
 
@@ -99,8 +81,8 @@ def main(argv=None) -> int:
             except InputError as exc:
                 print(f"bench_symmetry: {exc}", file=sys.stderr)
                 return 2
-            once = per_view_jaccard(net, data, split, symmetric=False)
-            mirrored = per_view_jaccard(net, data, split, symmetric=True)
+            once = view_jaccards(net, data, split)
+            mirrored = view_jaccards(net, data, split, symmetric=True)
             gain = mirrored - once
             x = np.zeros((1, net.in_channels, 40, 40, 40), np.float32)
             x[:, :, 12:28, 12:28, 10:14] = 1

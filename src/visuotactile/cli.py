@@ -102,7 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", default=None, help="MODEL.pt (default: the shipped weights)")
     p.add_argument("--symmetric", action="store_true",
                    help="network methods: average the network over the grid's 8 mirror images "
-                        "(more accurate, about 8x the network's time)")
+                        "(more accurate, about 2x the network's time)")
     p.add_argument("--out", required=True, help="output MESH (.ply, .obj, .stl)")
     p.add_argument("--report", default=None, help="write a JSON report with timings")
     p.set_defaults(func=_dispatch("completion.command"))

@@ -128,9 +128,10 @@ def complete_cnn(depth, tactile, grid, sw, *, model=None, surface: str = "carved
     symmetric : bool
         Average the network over the grid's eight mirror images of the input
         (:mod:`visuotactile.models.symmetry`): more accurate (+0.015 of 40^3 Jaccard on
-        held-out YCB meshes), for eight forward passes batched into one (about three times
-        the network's time), which takes the method past its 100 ms budget on two cores;
-        off by default.
+        held-out YCB meshes), for eight forward passes batched into one: 74 ms end to end
+        instead of 52 ms on two quiet cores (``benchmarks/bench_completion.py --symmetric``).
+        Off by default, so the published tables (one forward pass, as the paper) are what
+        the default reproduces.
 
     Returns
     -------

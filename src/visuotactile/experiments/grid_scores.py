@@ -11,12 +11,12 @@ import numpy as np
 
 from ..dataset.format import SPLITS
 
-__all__ = ["split_jaccard", "split_scores"]
+__all__ = ["view_jaccards", "split_jaccard", "split_scores"]
 
 
-def split_jaccard(model, data, split: str, batch_size: int = 32, max_views=None,
-                  touch_seed: int = 0, symmetric: bool = False) -> dict:
-    """Mean 40^3 Jaccard of a network on one split.
+def view_jaccards(model, data, split: str, batch_size: int = 32, max_views=None,
+                  symmetric: bool = False) -> np.ndarray:
+    """40^3 Jaccard of a network on each view of one split.
 
     Parameters
     ----------
@@ -24,22 +24,21 @@ def split_jaccard(model, data, split: str, batch_size: int = 32, max_views=None,
         A network, a shipped name or a checkpoint path
         (:func:`visuotactile.models.load_model`).
     data : str or Path
-        A triplet file.
+        A triplet file; its stored touches are used (no augmentation).
     split : {"train", "holdout_view", "holdout_mesh"}
     batch_size : int
     max_views : int, optional
         Score an evenly spaced subset of at most this many views.
-    touch_seed : int
-        The stored touches are used (no augmentation); kept for symmetry with training.
     symmetric : bool
         Score the network averaged over the grid's mirror images
         (:func:`visuotactile.models.symmetry.average_over_symmetries`), as ``complete``
-        runs it by default; False scores one forward pass, as the paper did.
+        runs it with ``symmetric=True``; False scores one forward pass, as the paper did.
 
     Returns
     -------
-    dict
-        ``n`` views, ``jaccard`` (mean of per-view IoU) and ``jaccard_std``.
+    (n,) float
+        Per-view IoU of the output thresholded at 0.5 (1 where both are empty), in the
+        split's order.
     """
     import torch
 
@@ -62,7 +61,19 @@ def split_jaccard(model, data, split: str, batch_size: int = 32, max_views=None,
         inter = (pred & y).reshape(len(y), -1).sum(1)
         union = (pred | y).reshape(len(y), -1).sum(1)
         scores.extend(np.where(union > 0, inter / np.maximum(union, 1), 1.0).tolist())
-    s = np.asarray(scores)
+    return np.asarray(scores, dtype=np.float64)
+
+
+def split_jaccard(model, data, split: str, batch_size: int = 32, max_views=None,
+                  symmetric: bool = False) -> dict:
+    """Mean 40^3 Jaccard of a network on one split (:func:`view_jaccards`, same parameters).
+
+    Returns
+    -------
+    dict
+        ``n`` views, ``jaccard`` (mean of per-view IoU) and ``jaccard_std``.
+    """
+    s = view_jaccards(model, data, split, batch_size, max_views, symmetric)
     return {"n": int(len(s)), "jaccard": float(s.mean()) if len(s) else float("nan"),
             "jaccard_std": float(s.std()) if len(s) else float("nan")}
 

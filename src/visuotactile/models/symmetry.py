@@ -17,9 +17,10 @@ the input (test-time augmentation; Krizhevsky, Sutskever and Hinton 2012, Sec. 4
 Simonyan and Zisserman 2015, Sec. 3.2) cancels part of them. The completions of this
 project are mostly wrong on boundary voxels, where the network is unsure; averaged, the
 shipped ``cnn`` gains 0.015 of 40^3 Jaccard on fresh views of the YCB meshes it never saw
-(0.790 to 0.805, better on two views in three; ``benchmarks/bench_symmetry.py``) and the
-geometric-shapes network 0.004, for eight forward passes batched into one (about three
-times the time of one pass at batch 1).
+(0.790 to 0.805, better on 82 % of views) and the geometric-shapes network 0.004 (0.969 to
+0.973 on its holdout meshes, better on 89 %), for eight forward passes batched into one:
+about twice the time of one pass at batch 1 on two cores (``benchmarks/bench_symmetry.py``,
+``docs/results/bench_symmetry.txt``).
 
 Examples
 --------
