@@ -250,3 +250,12 @@ def test_cli_trains_from_a_triplet_file(tmp_path, capsys):
     assert len(read_log(run_paths(out)[2])) == 2 * 4
     rc = cli_main(["train", "--data", str(tmp_path / "nothing.h5"), "--out", str(out)])
     assert rc == 2 and "does not exist" in capsys.readouterr().err
+    # mirror augmentation is part of the run's configuration: recorded, and not mixed
+    mirrored = tmp_path / "mirrored.pt"
+    base = ["train", "--data", str(data), "--inputs", "depth", "--width", "0.25",
+            "--batch-size", "4", "--eval-every", "2", "--threads", "1", "--out", str(mirrored)]
+    assert cli_main(base + ["--steps", "2", "--mirror-augment"]) == 0
+    assert load_model(mirrored).checkpoint_meta["config"]["mirror_augment"] is True
+    capsys.readouterr()
+    assert cli_main(base + ["--steps", "4"]) == 2
+    assert "another configuration" in capsys.readouterr().err

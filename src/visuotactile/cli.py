@@ -92,6 +92,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, default=None)
     p.add_argument("--touch-augment", action="store_true",
                    help="draw fresh Algorithm 1 touches for each training view at every access")
+    p.add_argument("--mirror-augment", action="store_true",
+                   help="map each training view by a random mirror symmetry of the grid")
     p.set_defaults(func=_dispatch("train"))
 
     # ---------------------------------------------------------------- complete

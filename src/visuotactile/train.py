@@ -135,7 +135,8 @@ class _StepBatches(Sampler):
             yield rng.integers(0, self.n, size=self.batch).tolist()
 
 
-def _open_splits(data, inputs: str, channels: str, touch_augment: bool, seed: int) -> dict:
+def _open_splits(data, inputs: str, channels: str, touch_augment: bool, seed: int,
+                 mirror_augment: bool = False) -> dict:
     """``{split: Dataset}`` of the non-empty splits of a triplet file or a given mapping."""
     if isinstance(data, (str, os.PathLike)):
         path = Path(data)
@@ -145,7 +146,8 @@ def _open_splits(data, inputs: str, channels: str, touch_augment: bool, seed: in
         from .dataset.torch_dataset import TripletDataset
 
         sets = {s: TripletDataset(path, s, inputs=inputs, channels=channels,
-                                  touch_augment=touch_augment and s == "train", seed=seed)
+                                  touch_augment=touch_augment and s == "train",
+                                  mirror_augment=mirror_augment and s == "train", seed=seed)
                 for s in SPLITS}
         grid = sets["train"].config.get("grid", GRID_CONVENTION)
         if grid != GRID_CONVENTION:
@@ -296,7 +298,8 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
           arch: str | None = None, hparams: dict | None = None, steps: int | None = None,
           batch_size: int = 32, lr: float | None = None, schedule: str = "constant",
           eval_every: int | None = None,
-          eval_batches: int = DEFAULT_EVAL_BATCHES, touch_augment: bool = False, seed: int = 0,
+          eval_batches: int = DEFAULT_EVAL_BATCHES, touch_augment: bool = False,
+          mirror_augment: bool = False, seed: int = 0,
           device=None, threads: int | None = None, workers: int | None = None,
           progress: bool | None = None, log=None) -> TrainResult:
     """Train a completion network, resuming an interrupted run of the same configuration.
@@ -335,6 +338,9 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
     touch_augment : bool
         Draw fresh Algorithm 1 touches for the training views at every access (triplet
         files only).
+    mirror_augment : bool
+        Map every training view by a random one of the grid's eight mirror symmetries at
+        every access (triplet files only; :mod:`visuotactile.models.symmetry`).
     seed : int
         Seeds the initialisation, the batches and the evaluation sample.
     device : str, optional
@@ -396,8 +402,8 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
 
     try:
         return _train(data, Path(out), inputs, channels, arch, dict(hparams or {}), steps,
-                      batch_size, lr, schedule, eval_every, eval_batches, touch_augment, seed,
-                      dev, workers, progress, log, rank, world)
+                      batch_size, lr, schedule, eval_every, eval_batches, touch_augment,
+                      mirror_augment, seed, dev, workers, progress, log, rank, world)
     finally:
         if own_group:
             dist.destroy_process_group()
@@ -411,10 +417,10 @@ def _lr_at(step: int, steps: int, lr: float, schedule: str) -> float:
 
 
 def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, schedule,
-           eval_every, eval_batches, touch_augment, seed, dev, workers, progress, log, rank,
-           world):
+           eval_every, eval_batches, touch_augment, mirror_augment, seed, dev, workers, progress,
+           log, rank, world):
     out_path, last_path, log_path = run_paths(out)
-    sets = _open_splits(data, inputs, channels, touch_augment, seed)
+    sets = _open_splits(data, inputs, channels, touch_augment, seed, mirror_augment)
     holdout = next((s for s in ("holdout_mesh", "holdout_view") if s in sets), "train")
     if holdout == "train":
         log("no holdout split: the best checkpoint is chosen on the training views")
@@ -429,6 +435,8 @@ def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, sc
               "split_sizes": {s: len(d) for s, d in sets.items()}}
     if schedule != "constant":  # runs from before schedules existed stay resumable
         config["schedule"] = schedule
+    if mirror_augment:          # likewise
+        config["mirror_augment"] = True
 
     # ---- resume: rank 0 reads the file and hands it to the others, who may not see it
     state = None
@@ -571,7 +579,8 @@ def run_cli(args) -> int:
                    arch=args.arch, hparams=hparams, steps=args.steps, batch_size=args.batch_size,
                    lr=args.lr, schedule=getattr(args, "schedule", "constant"),
                    eval_every=args.eval_every,
-                   touch_augment=getattr(args, "touch_augment", False), seed=args.seed,
+                   touch_augment=getattr(args, "touch_augment", False),
+                   mirror_augment=getattr(args, "mirror_augment", False), seed=args.seed,
                    device=args.device, threads=args.threads)
     if _distributed_env()[0] == 0:
         m = result.best_metrics

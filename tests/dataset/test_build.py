@@ -10,6 +10,7 @@ from visuotactile.dataset.build import BuildConfig, assign_mesh_splits, build_da
 from visuotactile.dataset.format import SPLIT_CODES
 from visuotactile.dataset.info import dataset_info
 from visuotactile.dataset.torch_dataset import TripletDataset
+from visuotactile.models.symmetry import SYMMETRIES, apply_symmetry
 from visuotactile.grid import VoxelGrid, unpack
 
 
@@ -133,6 +134,21 @@ def test_cli_build_info_and_torch_dataset(mesh_dir, tmp_path, capsys):
     assert np.all(y.numpy()[first[0] > 0] == 1)
     again = TripletDataset(out, "train", inputs="tactile", touch_augment=True, seed=1)
     np.testing.assert_array_equal(again[0][0].numpy(), first)
+    # Mirror augmentation: each access is one of the 8 mirror images of the stored view,
+    # input and truth mapped together, reproducible by seed.
+    mirrored = TripletDataset(out, "train", inputs="depth+tactile", mirror_augment=True, seed=2)
+    images = {s: (apply_symmetry(x.numpy(), s).tobytes(), apply_symmetry(y.numpy(), s).tobytes())
+              for s in SYMMETRIES}
+    seen = set()
+    for _ in range(12):
+        mx, my = mirrored[0]
+        match = [s for s, im in images.items() if im == (mx.numpy().tobytes(), my.numpy().tobytes())]
+        assert match, "an augmented item is not a mirror image of the stored view"
+        seen.update(match)
+    assert len(seen) >= 4
+    again = TripletDataset(out, "train", inputs="depth+tactile", mirror_augment=True, seed=2)
+    mirrored = TripletDataset(out, "train", inputs="depth+tactile", mirror_augment=True, seed=2)
+    np.testing.assert_array_equal(again[0][0].numpy(), mirrored[0][0].numpy())
 
 
 def test_cli_refuses_bad_input(tmp_path, capsys):

@@ -3,7 +3,9 @@
 The packed grids of the chosen split are read into memory once (24 kB a view), and each
 item is unpacked on the fly.  With ``touch_augment`` every access draws a fresh set of
 Algorithm 1 touches from the ground truth, so a network sees new contacts each epoch
-instead of memorising the ones stored in the file.
+instead of memorising the ones stored in the file.  With ``mirror_augment`` every access
+maps the view (input and truth together) by one of the grid's eight mirror symmetries
+(:mod:`visuotactile.models.symmetry`), drawn at random: each stored view is eight views.
 """
 from __future__ import annotations
 
@@ -28,8 +30,10 @@ class TripletDataset:
     touch_augment : bool
         Draw fresh touches (Algorithm 1 with the file's touch count) at every access instead
         of using the stored ones.
+    mirror_augment : bool
+        Map every item by a random symmetry of the grid (module docstring).
     seed : int
-        Seed of the touch augmentation; item ``i`` at its ``k``-th access draws from
+        Seed of the augmentations; item ``i`` at its ``k``-th access draws from
         ``(seed, i, k)``, so runs are reproducible.
 
     Notes
@@ -39,7 +43,8 @@ class TripletDataset:
     """
 
     def __init__(self, path, split: str = "train", inputs: str = "depth+tactile",
-                 channels: str = "merged", touch_augment: bool = False, seed: int = 0):
+                 channels: str = "merged", touch_augment: bool = False,
+                 mirror_augment: bool = False, seed: int = 0):
         check_input_spec(inputs, channels)
         with open_dataset(path) as f:
             rows = split_rows(f, split)
@@ -51,7 +56,7 @@ class TripletDataset:
             self.mesh_index = f["views/mesh_index"][rows]
         self.rows = rows
         self.split, self.inputs, self.channels = split, inputs, channels
-        self.touch_augment, self.seed = touch_augment, seed
+        self.touch_augment, self.mirror_augment, self.seed = touch_augment, mirror_augment, seed
         self.n_touches = int(self.config.get("touches", 40))
         self._access = np.zeros(len(rows), dtype=np.int64)
 
@@ -65,14 +70,23 @@ class TripletDataset:
     def grids(self, i: int):
         """Unpacked (depth, tactile, truth) of item i, with augmentation applied to touch."""
         depth, truth = unpack(self._depth[i]), unpack(self._truth[i])
-        if self.touch_augment and "tactile" in self.inputs:
+        touch = self.touch_augment and "tactile" in self.inputs
+        rng = None
+        if touch or self.mirror_augment:
             rng = np.random.default_rng([self.seed, int(i), int(self._access[i])])
             self._access[i] += 1
+        if touch:
             idx = algorithm1_indices(truth, n=self.n_touches, seed=rng)
             tactile = np.zeros_like(truth)
             tactile[idx[:, 0], idx[:, 1], idx[:, 2]] = True
         else:
             tactile = unpack(self._tactile[i])
+        if self.mirror_augment:
+            from ..models.symmetry import SYMMETRIES, apply_symmetry
+
+            sym = SYMMETRIES[int(rng.integers(len(SYMMETRIES)))]
+            depth, tactile, truth = (np.ascontiguousarray(apply_symmetry(g, sym))
+                                     for g in (depth, tactile, truth))
         return depth, tactile, truth
 
     def __getitem__(self, i):
