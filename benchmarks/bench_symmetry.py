@@ -13,10 +13,8 @@ Run: ``python benchmarks/bench_symmetry.py [--views 8] [--threads 2] [--repeats 
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -37,16 +35,6 @@ def holdout_views(meshes: Path, views: int, out: Path, seed: int = 20261213) -> 
     return out
 
 
-def median_ms(fn, repeats: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times) * 1e3
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--models", default="cnn,depth-cnn", help="shipped names or MODEL.pt files")
@@ -59,6 +47,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     import torch
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))   # this folder's timing helper
+    from bench_models import _median_seconds
 
     from visuotactile.errors import InputError
     from visuotactile.experiments.grid_scores import view_jaccards
@@ -86,8 +77,9 @@ def main(argv=None) -> int:
             gain = mirrored - once
             x = np.zeros((1, net.in_channels, 40, 40, 40), np.float32)
             x[:, :, 12:28, 12:28, 10:14] = 1
-            t1 = median_ms(lambda: net.predict_proba(x), args.repeats)
-            t8 = median_ms(lambda: average_over_symmetries(net.predict_proba, x), args.repeats)
+            t1 = 1e3 * _median_seconds(lambda: net.predict_proba(x), args.repeats)
+            t8 = 1e3 * _median_seconds(lambda: average_over_symmetries(net.predict_proba, x),
+                                       args.repeats)
             print(f"{name:10s} {len(once)} views of {split}: 40^3 Jaccard one pass "
                   f"{once.mean():.3f}, mirror-averaged {mirrored.mean():.3f}; paired gain mean "
                   f"{gain.mean():+.4f}, median {np.median(gain):+.4f}, better on "

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..models.symmetry import average_over_symmetries
 from .base import Completion, register
 from .surface import extract_surface
 
@@ -87,8 +88,6 @@ def _run(depth, tactile, grid, sw, model, surface, surface_options, use_touch: b
     with sw("network"):
         x = network_input(net, depth_occ, tactile_occ)
         if symmetric:
-            from ..models.symmetry import average_over_symmetries
-
             prob = average_over_symmetries(net.predict_proba, x)
         else:
             prob = np.asarray(net.predict_proba(x), dtype=np.float32)

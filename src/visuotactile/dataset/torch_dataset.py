@@ -14,6 +14,7 @@ import numpy as np
 from ..grid import unpack
 from ..sensing.touch import algorithm1_indices
 from ..models.inputs import check_input_spec, make_input
+from ..models.symmetry import SYMMETRIES, apply_symmetry
 from .format import open_dataset, read_config, split_rows
 
 __all__ = ["TripletDataset"]
@@ -82,8 +83,6 @@ class TripletDataset:
         else:
             tactile = unpack(self._tactile[i])
         if self.mirror_augment:
-            from ..models.symmetry import SYMMETRIES, apply_symmetry
-
             sym = SYMMETRIES[int(rng.integers(len(SYMMETRIES)))]
             depth, tactile, truth = (np.ascontiguousarray(apply_symmetry(g, sym))
                                      for g in (depth, tactile, truth))

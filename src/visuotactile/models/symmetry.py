@@ -6,8 +6,8 @@ and y: the box centre maps to voxel coordinate 20, so the point ``c + u`` falls 
 (unless ``20 + u / size`` is a whole number: only the one or two points at the ends of the
 box's longest side, which sit exactly on voxel faces). Mirroring the scene in x or y, or
 swapping x and y, therefore maps the grid onto itself voxel for voxel, the input and the
-ground truth alike, and a mirrored scene is as
-physical as the original (a pinhole camera sees the mirror image of the mirrored scene).
+ground truth alike, and a mirrored scene is as physical as the original (a pinhole camera
+sees the mirror image of the mirrored scene).
 Depth (z) has no such symmetry: the camera is on one side. The eight maps (the symmetries
 of a square: optional swap, then optional flips) form the group :data:`SYMMETRIES`.
 
