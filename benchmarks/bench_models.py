@@ -69,7 +69,7 @@ def bench_model(arch: str, channels: int, width: float, repeats: int = 5,
     ----------
     arch : str
     channels : int
-        Input channels (1 merged, 2 separate).
+        Input channels (1 merged, 2 separate, 4 offsets).
     width : float
         The architecture's width factor.
     repeats, train_repeats : int

@@ -78,8 +78,8 @@ def main(argv=None) -> int:
             x = np.zeros((1, net.in_channels, 40, 40, 40), np.float32)
             x[:, :, 12:28, 12:28, 10:14] = 1
             t1 = 1e3 * _median_seconds(lambda: net.predict_proba(x), args.repeats)
-            t8 = 1e3 * _median_seconds(lambda: average_over_symmetries(net.predict_proba, x),
-                                       args.repeats)
+            t8 = 1e3 * _median_seconds(
+                lambda: average_over_symmetries(net.predict_proba, x, net.channels), args.repeats)
             print(f"{name:10s} {len(once)} views of {split}: 40^3 Jaccard one pass "
                   f"{once.mean():.3f}, mirror-averaged {mirrored.mean():.3f}; paired gain mean "
                   f"{gain.mean():+.4f}, median {np.median(gain):+.4f}, better on "

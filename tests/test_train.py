@@ -209,7 +209,7 @@ def test_ddp_two_cpu_processes_keep_identical_replicas(tmp_path):
         ("3", "train_batches"), ("3", "train"), ("3", "holdout_mesh")]
 
 
-def write_triplet_file(path, n_per_split=(12, 4, 4)):
+def write_triplet_file(path, n_per_split=(12, 4, 4), offsets=False):
     """A minimal triplet file in the dataset format (visuotactile.dataset.format)."""
     h5py = pytest.importorskip("h5py")
     depth, touch, truth, split = [], [], [], []
@@ -228,6 +228,11 @@ def write_triplet_file(path, n_per_split=(12, 4, 4)):
             v[name] = np.stack(arr)
         v["split"] = np.asarray(split, np.uint8)
         v["mesh_index"] = np.arange(len(split), dtype=np.int32)  # a mesh per view
+        if offsets:   # the depth points' sub-voxel offsets, as the builder records them
+            from visuotactile.dataset.format import write_offsets
+            from visuotactile.grid import unpack
+            rng = np.random.default_rng(0)
+            write_offsets(v, [rng.uniform(-0.5, 0.5, (int(unpack(d).sum()), 3)) for d in depth])
         m = f.create_group("meshes")
         m["name"] = np.array([f"box{i}" for i in range(len(split))], dtype=h5py.string_dtype())
         m["split"] = np.where(np.asarray(split) == 2, 2, 0).astype(np.uint8)
@@ -259,3 +264,13 @@ def test_cli_trains_from_a_triplet_file(tmp_path, capsys):
     capsys.readouterr()
     assert cli_main(base + ["--steps", "4"]) == 2
     assert "another configuration" in capsys.readouterr().err
+    # the sub-voxel offsets layout needs a file that records them
+    offsets = ["train", "--inputs", "depth+tactile", "--channels", "offsets", "--width", "0.25",
+               "--steps", "2", "--batch-size", "4", "--eval-every", "2", "--threads", "1"]
+    assert cli_main(offsets + ["--data", str(data), "--out", str(tmp_path / "o.pt")]) == 2
+    assert "rebuild it" in capsys.readouterr().err
+    data_o = tmp_path / "o.h5"
+    write_triplet_file(data_o, offsets=True)
+    assert cli_main(offsets + ["--data", str(data_o), "--out", str(tmp_path / "o.pt")]) == 0
+    net = load_model(tmp_path / "o.pt")
+    assert (net.channels, net.in_channels) == ("offsets", 4)

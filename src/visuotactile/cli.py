@@ -84,8 +84,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--schedule", choices=["constant", "cosine"], default="constant",
                    help="learning rate: constant (the paper) or cosine decay to zero at --steps")
     p.add_argument("--eval-every", type=int, default=None)
-    p.add_argument("--channels", choices=["merged", "separate"], default="merged",
-                   help="one merged occupancy channel (the paper) or depth and touch as two channels")
+    p.add_argument("--channels", choices=["merged", "separate", "offsets"], default="merged",
+                   help="one merged occupancy channel (the paper), depth and touch as two "
+                        "channels, or the merged channel and the depth points' sub-voxel "
+                        "offsets (needs a dataset built by this version)")
     p.add_argument("--width", type=float, default=None, help="width factor of the architecture")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default=None, help="torch device (default: cuda if present)")
@@ -163,6 +165,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="width factor of the depth+tactile network")
     e.add_argument("--single-width", type=float, default=0.5,
                    help="width factor of the touch-only and depth-only networks")
+    e.add_argument("--channels", choices=["merged", "separate", "offsets"], default="merged",
+                   help="input channel layout of every network (see 'train --channels')")
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--workers", type=int, default=2)
     e.add_argument("--threads", type=int, default=None)

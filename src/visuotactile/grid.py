@@ -185,6 +185,45 @@ class VoxelGrid:
         occ[idx[:, 0], idx[:, 1], idx[:, 2]] = True
         return occ
 
+    def point_offsets(self, points) -> np.ndarray:
+        """Mean position of the points inside each voxel, relative to the voxel's centre.
+
+        A binary grid keeps only *which* voxels a surface crosses; a depth camera measures
+        *where* it crosses them, to a fraction of a voxel. Keeping the points' mean
+        position per voxel alongside the occupancy is the per-voxel point feature of
+        VoxelNet (Zhou and Tuzel 2018, "VoxelNet: End-to-end learning for point cloud based
+        3D object detection", Sec. 2.1.1, offsets to the voxel's centroid), reduced to the
+        mean.
+
+        Parameters
+        ----------
+        points : (N, 3) float
+            Camera-frame points; those outside the grid are dropped.
+
+        Returns
+        -------
+        (3, dim, dim, dim) float32
+            ``[x, y, z]`` offset of the mean point from the voxel centre, in voxels (within
+            [-0.5, 0.5)); 0 in voxels without a point.
+
+        Examples
+        --------
+        >>> g = VoxelGrid(center=np.zeros(3), voxel_size=0.01)
+        >>> off = g.point_offsets([[0.001, 0.0, -0.02], [0.003, 0.0, -0.02]])
+        >>> off[:, 20, 20, 16].astype(float).round(2).tolist()
+        [-0.3, -0.5, -0.5]
+        """
+        pts = _as_points(points)
+        idx, inside = self.points_to_indices(pts, return_mask=True)
+        idx, pts = idx[inside], pts[inside]
+        flat = np.ravel_multi_index(idx.T, self.shape)
+        count = np.bincount(flat, minlength=self.dim ** 3)
+        local = (pts - self.origin) / self.voxel_size - idx - 0.5
+        out = np.stack([np.bincount(flat, weights=local[:, k], minlength=self.dim ** 3)
+                        for k in range(3)])
+        out /= np.maximum(count, 1)
+        return out.reshape((3,) + self.shape).astype(np.float32)
+
     def occupied_points(self, occupancy) -> np.ndarray:
         """Centres of the occupied voxels of a ``(dim, dim, dim)`` occupancy."""
         occ = np.asarray(occupancy)

@@ -31,6 +31,25 @@ def test_separate_channels_keep_touch_apart(sphere_view):
     np.testing.assert_array_equal(x[0, 1] > 0.5, v.grid.voxelize(v.tactile))
 
 
+def test_offsets_channels_carry_the_depth_clouds_sub_voxel_positions(sphere_view):
+    from visuotactile.models.symmetry import SYMMETRIES, apply_symmetry_to_input
+    v = sphere_view
+    net = DilateBehind(channels="offsets")
+    complete(v.depth, v.tactile, method="cnn", model=net)
+    (x,) = net.inputs
+    assert x.shape == (1, 4, 40, 40, 40)
+    depth = v.grid.voxelize(v.depth)
+    np.testing.assert_array_equal(x[0, 0] > 0.5, depth | v.grid.voxelize(v.tactile))
+    np.testing.assert_allclose(x[0, 1:], v.grid.point_offsets(v.depth))
+    assert np.abs(x[0, 1:, depth]).mean() > 0.05       # a sphere is not on voxel centres
+    # mirror-averaged, the eight images map the offsets as vectors
+    net = DilateBehind(channels="offsets")
+    complete(v.depth, v.tactile, method="cnn", model=net, symmetric=True)
+    (x8,) = net.inputs
+    for k, s in enumerate(SYMMETRIES):
+        np.testing.assert_array_equal(x8[k], apply_symmetry_to_input(x, s, "offsets")[0])
+
+
 def test_symmetric_runs_the_network_once_on_the_eight_mirror_images(sphere_view):
     v = sphere_view
     net = DilateBehind()

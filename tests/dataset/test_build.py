@@ -6,6 +6,7 @@ import pytest
 import trimesh
 
 from visuotactile.cli import main
+from visuotactile.errors import InputError
 from visuotactile.dataset.build import BuildConfig, assign_mesh_splits, build_dataset, mesh_specs
 from visuotactile.dataset.format import SPLIT_CODES
 from visuotactile.dataset.info import dataset_info
@@ -181,3 +182,63 @@ def test_merge_keeps_each_sources_splits(mesh_dir, tmp_path):
                                       fb["views/mesh_index"][:] + n_a)
     assert len(TripletDataset(out, "train")) == ia["splits"]["train"]["n_views"] + ib["splits"]["train"]["n_views"]
     assert main(["dataset", "merge", str(a), str(a), "--out", str(tmp_path / "aa.h5")]) == 2
+
+
+def test_depth_offsets_are_recorded_read_back_and_mirrored(mesh_dir, tmp_path):
+    from visuotactile.models.symmetry import apply_symmetry_to_input
+    from visuotactile.sensing.camera import Camera, render_depth
+
+    out = tmp_path / "o.h5"
+    build_dataset(mesh_specs(meshes=str(mesh_dir)), out, _config(), workers=1)
+    with h5py.File(out, "r") as f:
+        off = f["views/depth_offsets"][()]
+        depth = f["views/depth"][()]
+        assert off.dtype == np.float16 and off.shape[0] == len(depth)
+        for row in range(len(depth)):          # one offset per depth voxel, NaN after
+            k = int(unpack(depth[row]).sum())
+            assert np.isfinite(off[row, :k]).all() and np.isnan(off[row, k:]).all()
+        assert np.abs(off[np.isfinite(off)]).max() <= 0.5
+    # they are the rendered cloud's: re-render the first training view and compare
+    ds = TripletDataset(out, "train", inputs="depth+tactile", channels="offsets")
+    row = int(ds.rows[0])
+    with h5py.File(out, "r") as f:
+        name = f["meshes/name"][f["views/mesh_index"][row]].decode()
+        pose = f["views/object_to_camera"][row]
+        grid = VoxelGrid(f["views/grid_center"][row], f["views/voxel_size"][row])
+    pts = render_depth(trimesh.load(mesh_dir / f"{name}.stl"), Camera(), pose=pose)
+    x = ds[0][0].numpy()
+    assert x.shape == (4, 40, 40, 40)
+    assert (x[0][grid.voxelize(pts)] == 1).all()
+    np.testing.assert_allclose(x[1:], grid.point_offsets(pts), atol=1e-3)   # float16 storage
+    # mirror augmentation maps the offsets as vectors, with the grids
+    x, y = (a.numpy() for a in ds[0])
+    mirrored = TripletDataset(out, "train", channels="offsets", mirror_augment=True, seed=2)
+    images = [apply_symmetry_to_input(x[None], s, "offsets")[0] for s in SYMMETRIES]
+    for _ in range(6):
+        mx = mirrored[0][0].numpy()
+        assert any(np.array_equal(mx, im) for im in images)
+
+
+def test_offsets_survive_a_merge_and_their_absence_is_reported(mesh_dir, tmp_path):
+    a, b = tmp_path / "a.h5", tmp_path / "b.h5"
+    build_dataset(mesh_specs(meshes=str(mesh_dir)), a, _config(), workers=1)
+    build_dataset(mesh_specs(procedural=2), b,
+                  BuildConfig(source="p", views_per_mesh=3, holdout_meshes=0.0), workers=1)
+    ab = tmp_path / "ab.h5"
+    assert main(["dataset", "merge", str(a), str(b), "--out", str(ab)]) == 0
+    with h5py.File(a, "r") as fa, h5py.File(b, "r") as fb, h5py.File(ab, "r") as f:
+        merged = f["views/depth_offsets"][()]
+        for part, rows in ((fa, slice(0, len(fa["views/split"]))),
+                           (fb, slice(len(fa["views/split"]), None))):
+            own = part["views/depth_offsets"][()]
+            np.testing.assert_array_equal(merged[rows][:, :own.shape[1]], own)
+            assert np.isnan(merged[rows][:, own.shape[1]:]).all()
+    with h5py.File(b, "a") as f:             # a file from before the offsets were recorded
+        del f["views/depth_offsets"]
+    with pytest.raises(InputError, match="rebuild it"):
+        TripletDataset(b, "train", channels="offsets")
+    assert len(TripletDataset(b, "train")) > 0     # the other layouts still read it
+    old = tmp_path / "old.h5"
+    assert main(["dataset", "merge", str(a), str(b), "--out", str(old)]) == 0
+    with h5py.File(old, "r") as f:
+        assert "depth_offsets" not in f["views"]

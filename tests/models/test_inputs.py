@@ -46,3 +46,24 @@ def test_bad_inputs_are_refused():
         make_input(depth, touch, "touch")
     with pytest.raises(InputError, match="channel layout"):
         make_input(depth, touch, "depth", "stacked")
+
+
+def test_offsets_layout_is_the_merged_grid_and_the_depth_offsets():
+    import doctest
+
+    from visuotactile.models import inputs
+    assert doctest.testmod(inputs).failed == 0
+    depth, touch = _grids()
+    off = np.random.default_rng(0).uniform(-0.5, 0.5, (3, 40, 40, 40)).astype(np.float32)
+    x = make_input(depth, touch, "depth+tactile", "offsets", depth_offsets=off)
+    assert x.shape == (4, 40, 40, 40) and in_channels("offsets") == 4
+    np.testing.assert_array_equal(x[0], make_input(depth, touch, "depth+tactile")[0])
+    # offsets only where a depth point is; the touch-only voxel (30, 31, 32) has none
+    np.testing.assert_array_equal(x[1:, 10, 11, 12], off[:, 10, 11, 12])
+    assert np.count_nonzero(x[1:]) == 3
+    t = make_input(None, touch, "tactile", "offsets")     # no depth: no offsets needed
+    assert t[1:].sum() == 0 and t[0].sum() == 2
+    with pytest.raises(InputError, match="needs the depth points' offsets"):
+        make_input(depth, touch, "depth+tactile", "offsets")
+    with pytest.raises(InputError, match="offsets must have shape"):
+        make_input(depth, touch, "depth+tactile", "offsets", depth_offsets=off[:2])

@@ -88,8 +88,9 @@ def test_bad_hyper_parameters_are_refused():
         build_model("vtnet", 1, depth=3)
     with pytest.raises(InputError, match="unknown architecture"):
         build_model("resnet", 1)
-    with pytest.raises(InputError, match="in_channels"):
+    with pytest.raises(InputError, match="no channel layout has 3 input channels"):
         build_model("vtnet", 3)
+    assert build_model("vtnet", 4, width=0.25).channels == "offsets"
     net = build_model("vtnet", 1, width=0.25)
     with pytest.raises(InputError, match="shape"):
         net.predict_proba(np.zeros((1, 2, 40, 40, 40), np.float32))

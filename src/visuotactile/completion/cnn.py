@@ -64,13 +64,19 @@ def resolve_model(model, default: str):
     return _load(str(model), None)     # a shipped name, or a missing file load_model reports
 
 
-def network_input(model, depth_occ: np.ndarray, tactile_occ: np.ndarray) -> np.ndarray:
-    """The ``[1, C, 40, 40, 40]`` input a network expects, from its ``input_mode`` and ``channels``."""
+def network_input(model, depth_occ: np.ndarray, tactile_occ: np.ndarray,
+                  depth_offsets=None) -> np.ndarray:
+    """The ``[1, C, 40, 40, 40]`` input a network expects, from its ``input_mode`` and ``channels``.
+
+    ``depth_offsets`` (:meth:`visuotactile.grid.VoxelGrid.point_offsets` of the depth cloud)
+    is needed only by networks with the ``"offsets"`` channel layout.
+    """
     from ..models.inputs import make_input
 
     mode = getattr(model, "input_mode", "depth+tactile")
     channels = getattr(model, "channels", "merged")
-    return make_input(depth_occ, tactile_occ, input_mode=mode, channels=channels)[None]
+    return make_input(depth_occ, tactile_occ, input_mode=mode, channels=channels,
+                      depth_offsets=depth_offsets)[None]
 
 
 def _run(depth, tactile, grid, sw, model, surface, surface_options, use_touch: bool,
@@ -85,10 +91,12 @@ def _run(depth, tactile, grid, sw, model, surface, surface_options, use_touch: b
     if use_touch and len(tactile) and mode == "depth":
         warnings.append("the network was trained on depth alone; the touches only constrain "
                         "the surface")
+    channels = getattr(net, "channels", "merged")
     with sw("network"):
-        x = network_input(net, depth_occ, tactile_occ)
+        offsets = grid.point_offsets(depth) if channels == "offsets" else None
+        x = network_input(net, depth_occ, tactile_occ, offsets)
         if symmetric:
-            prob = average_over_symmetries(net.predict_proba, x)
+            prob = average_over_symmetries(net.predict_proba, x, channels)
         else:
             prob = np.asarray(net.predict_proba(x), dtype=np.float32)
     if prob.shape != (1,) + grid.shape:

@@ -32,7 +32,7 @@ from .. import __version__
 from ..errors import InputError
 from ..grid import ANCHOR, FILL_FRACTION, GRID_DIM, VoxelGrid, pack
 from ..io import atomic_write
-from .format import FORMAT_VERSION, SPLIT_CODES
+from .format import FORMAT_VERSION, SPLIT_CODES, pad_offsets, write_offsets
 
 log = logging.getLogger(__name__)
 
@@ -209,7 +209,8 @@ def process_mesh(spec: MeshSpec, config: BuildConfig, mesh_split: int, mesh_seed
     view_seeds = rng.integers(0, 2**63 - 1, size=(n_views, 2))
 
     rows = {k: [] for k in ("depth", "tactile", "truth", "touch_points", "split", "view_index",
-                            "rpy", "object_to_camera", "grid_center", "voxel_size")}
+                            "rpy", "object_to_camera", "grid_center", "voxel_size",
+                            "depth_offsets")}
     for i in range(n_views):
         pose = object_pose(rpys[i], camera)
         t = time.perf_counter()
@@ -248,16 +249,22 @@ def process_mesh(spec: MeshSpec, config: BuildConfig, mesh_split: int, mesh_seed
         rows["object_to_camera"].append(pose)
         rows["grid_center"].append(grid.center)
         rows["voxel_size"].append(grid.voxel_size)
+        # where in its voxel the camera saw the surface, for the "offsets" input layout
+        rows["depth_offsets"].append(grid.point_offsets(pts)[:, depth].T.astype(np.float16))
 
     n_kept = len(rows["depth"])
     out = {"status": "ok" if n_kept else "skipped: no view passed the filter (>= "
            f"{config.min_depth_voxels} depth voxels, >= {config.min_inside_fraction:.0%} inside)",
            "timing": timing, "n_rendered": n_views}
     dtypes = {"split": np.uint8, "view_index": np.int32, "voxel_size": np.float64}
+    offsets = rows.pop("depth_offsets")
     for k, v in rows.items():
         if v:
             out[k] = np.asarray(v, dtype=dtypes.get(k))
+    if offsets:
+        out["depth_offsets"] = pad_offsets(offsets)
     return out
+
 
 
 def _worker(job):
@@ -297,12 +304,15 @@ def _assemble(out: Path, parts: Path, specs, mesh_splits, config: BuildConfig) -
     fields = ("depth", "tactile", "truth", "touch_points", "split", "view_index", "rpy",
               "object_to_camera", "grid_center", "voxel_size")
     cols = {k: [] for k in fields}
-    mesh_index = []
+    mesh_index, offsets = [], []
     for i, r in enumerate(results):
         if "depth" in r:
             for k in fields:
                 cols[k].append(r[k])
             mesh_index.append(np.full(len(r["depth"]), i, dtype=np.int32))
+            offsets.append(r.get("depth_offsets"))
+    # parts written before the offsets existed have none: the file then has none either
+    with_offsets = bool(offsets) and all(o is not None for o in offsets)
     empty = {"depth": (0, 8000), "tactile": (0, 8000), "truth": (0, 8000),
              "touch_points": (0, config.touches, 3), "rpy": (0, 3),
              "object_to_camera": (0, 4, 4), "grid_center": (0, 3)}
@@ -323,6 +333,8 @@ def _assemble(out: Path, parts: Path, specs, mesh_splits, config: BuildConfig) -
                 g.create_dataset(k, data=arr)
         g.create_dataset("mesh_index", data=np.concatenate(mesh_index) if mesh_index
                          else np.zeros(0, dtype=np.int32))
+        if with_offsets:
+            write_offsets(g, [row for part in offsets for row in part])
         m = f.create_group("meshes")
         m.create_dataset("name", data=np.array([s.name for s in specs], dtype=object),
                          dtype=h5py.string_dtype())

@@ -14,6 +14,9 @@ Layout (format version 1)::
     /views/object_to_camera float64 [N, 4, 4]
     /views/grid_center     float64 [N, 3]    VoxelGrid centre, metres (camera frame)
     /views/voxel_size      float64 [N]
+    /views/depth_offsets   float16 [N, K, 3]  mean depth-point offset in each depth voxel, in
+                                             voxels from its centre, the voxels in C order,
+                                             NaN-padded to K (older files lack it)
     /meshes/name           str [M]
     /meshes/split          uint8 [M]         the split of the mesh's views (0 or 2)
     /meshes/status         str [M]           "ok" or "skipped: <reason>"
@@ -31,7 +34,8 @@ from ..errors import InputError
 from ..grid import VoxelGrid, unpack
 
 __all__ = ["FORMAT_VERSION", "SPLITS", "SPLIT_CODES", "open_dataset", "read_config",
-           "mesh_names_by_split", "split_rows", "view_grid"]
+           "mesh_names_by_split", "split_rows", "view_grid", "pad_offsets", "write_offsets",
+           "read_offsets", "dense_offsets"]
 
 FORMAT_VERSION = 1
 #: split names in code order
@@ -103,3 +107,65 @@ def view_grid(f, row: int) -> VoxelGrid:
 def read_grids(f, row: int) -> dict:
     """The unpacked depth, tactile and truth grids of one view."""
     return {k: unpack(f[f"views/{k}"][row]) for k in GRID_FIELDS}
+
+
+# ----------------------------------------------------------------------------- offsets
+def pad_offsets(offsets, width=None) -> np.ndarray:
+    """Stack per-view ``(K_i, 3)`` depth offsets into ``(N, K, 3)`` float16, NaN-padded.
+
+    Rows may be NaN-padded already; ``width`` (K) defaults to the most offsets of a view.
+    """
+    rows = []
+    for o in offsets:
+        r = np.asarray(o, dtype=np.float16).reshape(-1, 3)
+        rows.append(r[~np.isnan(r[:, 0])])
+    k = max([len(r) for r in rows] + [0]) if width is None else int(width)
+    out = np.full((len(rows), k, 3), np.nan, dtype=np.float16)
+    for i, r in enumerate(rows):
+        if len(r) > k:
+            raise InputError(f"view {i} has {len(r)} depth offsets; the table holds {k}")
+        out[i, :len(r)] = r
+    return out
+
+
+def write_offsets(group, offsets) -> None:
+    """Write ``/views/depth_offsets`` from per-view offset rows (:func:`pad_offsets`)."""
+    arr = pad_offsets(offsets)
+    group.create_dataset("depth_offsets", data=arr,
+                         chunks=(max(1, min(64, len(arr))),) + arr.shape[1:] if arr.size else None,
+                         compression="lzf" if arr.size else None)
+
+
+def read_offsets(f, rows, path="") -> np.ndarray:
+    """``(len(rows), K, 3)`` float16 depth offsets of some views of an open triplet file.
+
+    Raises
+    ------
+    InputError
+        If the file was built before the offsets were recorded.
+    """
+    if "depth_offsets" not in f["views"]:
+        raise InputError(f"dataset {path or f.filename} has no depth offsets (built before they "
+                         "were recorded); rebuild it with 'visuotactile dataset build' to use "
+                         "the 'offsets' channel layout")
+    rows = np.asarray(rows)
+    if not len(rows):
+        return np.zeros((0, f["views/depth_offsets"].shape[1], 3), np.float16)
+    return f["views/depth_offsets"][rows]
+
+
+def dense_offsets(depth, row) -> np.ndarray:
+    """The ``(3, 40, 40, 40)`` offsets grid of one view from its depth grid and offset row.
+
+    The inverse of the layout written by the builder: the i-th offset belongs to the i-th
+    occupied depth voxel in C order.
+    """
+    depth = np.asarray(depth, dtype=bool)
+    row = np.asarray(row, dtype=np.float32)
+    k = int(depth.sum())
+    if k > len(row) or (k < len(row) and not np.isnan(row[k:, 0]).all()):
+        raise InputError(f"the view has {k} depth voxels but its offset row holds "
+                         f"{int((~np.isnan(row[:, 0])).sum())} offsets; the file is damaged")
+    out = np.zeros((3,) + depth.shape, dtype=np.float32)
+    out[:, depth] = row[:k].T
+    return out

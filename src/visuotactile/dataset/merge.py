@@ -14,7 +14,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import InputError
-from .format import FORMAT_VERSION, open_dataset, read_config
+from .format import FORMAT_VERSION, open_dataset, read_config, write_offsets
 
 __all__ = ["merge_datasets", "run_cli"]
 
@@ -47,7 +47,7 @@ def merge_datasets(inputs, out) -> dict:
         raise InputError(f"output {out} is also an input; choose another name")
     views = {k: [] for k in VIEW_FIELDS}
     meshes = {k: [] for k in MESH_FIELDS}
-    configs, offset = [], 0
+    configs, offset, offsets = [], 0, []
     for p in inputs:
         with open_dataset(p) as f:
             configs.append(read_config(f))
@@ -55,6 +55,7 @@ def merge_datasets(inputs, out) -> dict:
             for k in VIEW_FIELDS:
                 arr = f[f"views/{k}"][()]
                 views[k].append(arr + offset if k == "mesh_index" else arr)
+            offsets.append(f["views/depth_offsets"][()] if "depth_offsets" in f["views"] else None)
             for k in MESH_FIELDS:
                 meshes[k].append(f[f"meshes/{k}"][()])
             offset += len(f["meshes/name"])
@@ -80,6 +81,8 @@ def merge_datasets(inputs, out) -> dict:
                                  compression="lzf")
             else:
                 g.create_dataset(k, data=arr)
+        if all(o is not None for o in offsets):   # only if every input has them
+            write_offsets(g, [row for part in offsets for row in part])
         m = f.create_group("meshes")
         for k in MESH_FIELDS:
             arr = np.concatenate(meshes[k])

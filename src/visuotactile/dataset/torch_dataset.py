@@ -6,6 +6,8 @@ Algorithm 1 touches from the ground truth, so a network sees new contacts each e
 instead of memorising the ones stored in the file.  With ``mirror_augment`` every access
 maps the view (input and truth together) by one of the grid's eight mirror symmetries
 (:mod:`visuotactile.models.symmetry`), drawn at random: each stored view is eight views.
+The ``"offsets"`` channel layout also reads the depth points' sub-voxel offsets that the
+builder records (:mod:`visuotactile.models.inputs`).
 """
 from __future__ import annotations
 
@@ -13,9 +15,9 @@ import numpy as np
 
 from ..grid import unpack
 from ..sensing.touch import algorithm1_indices
-from ..models.inputs import check_input_spec, make_input
+from ..models.inputs import check_input_spec, in_channels, make_input
 from ..models.symmetry import SYMMETRIES, apply_symmetry
-from .format import open_dataset, read_config, split_rows
+from .format import dense_offsets, open_dataset, read_config, read_offsets, split_rows
 
 __all__ = ["TripletDataset"]
 
@@ -27,7 +29,7 @@ class TripletDataset:
     path : str or Path
     split : {"train", "holdout_view", "holdout_mesh"}
     inputs : {"depth", "tactile", "depth+tactile"}
-    channels : {"merged", "separate"}
+    channels : {"merged", "separate", "offsets"}
     touch_augment : bool
         Draw fresh touches (Algorithm 1 with the file's touch count) at every access instead
         of using the stored ones.
@@ -55,6 +57,7 @@ class TripletDataset:
             self._tactile = f["views/tactile"][rows] if len(rows) else np.zeros((0, 8000), np.uint8)
             self._truth = f["views/truth"][rows] if len(rows) else np.zeros((0, 8000), np.uint8)
             self.mesh_index = f["views/mesh_index"][rows]
+            self._offsets = read_offsets(f, rows, path) if channels == "offsets" else None
         self.rows = rows
         self.split, self.inputs, self.channels = split, inputs, channels
         self.touch_augment, self.mirror_augment, self.seed = touch_augment, mirror_augment, seed
@@ -63,14 +66,20 @@ class TripletDataset:
 
     @property
     def in_channels(self) -> int:
-        return 1 if self.channels == "merged" else 2
+        return in_channels(self.channels)
 
     def __len__(self) -> int:
         return len(self.rows)
 
     def grids(self, i: int):
         """Unpacked (depth, tactile, truth) of item i, with augmentation applied to touch."""
+        depth, tactile, truth, _ = self._view(i)
+        return depth, tactile, truth
+
+    def _view(self, i: int):
+        # (depth, tactile, truth, depth offsets or None), augmented
         depth, truth = unpack(self._depth[i]), unpack(self._truth[i])
+        offsets = dense_offsets(depth, self._offsets[i]) if self._offsets is not None else None
         touch = self.touch_augment and "tactile" in self.inputs
         rng = None
         if touch or self.mirror_augment:
@@ -86,7 +95,9 @@ class TripletDataset:
             sym = SYMMETRIES[int(rng.integers(len(SYMMETRIES)))]
             depth, tactile, truth = (np.ascontiguousarray(apply_symmetry(g, sym))
                                      for g in (depth, tactile, truth))
-        return depth, tactile, truth
+            if offsets is not None:
+                offsets = apply_symmetry(offsets, sym, vector_axis=0)
+        return depth, tactile, truth, offsets
 
     def __getitem__(self, i):
         import torch
@@ -94,6 +105,6 @@ class TripletDataset:
         if not -len(self) <= i < len(self):
             raise IndexError(f"item {i} out of range for a split of {len(self)} views")
         i = int(i) % len(self)
-        depth, tactile, truth = self.grids(i)
-        x = make_input(depth, tactile, self.inputs, self.channels)
+        depth, tactile, truth, offsets = self._view(i)
+        x = make_input(depth, tactile, self.inputs, self.channels, depth_offsets=offsets)
         return torch.from_numpy(x), torch.from_numpy(truth.astype(np.float32))

@@ -37,7 +37,8 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
                           views_per_mesh: int = 20, steps: int = 6000,
                           single_steps: int = 2000,
                           lr: float = 1e-3, schedule: str = "cosine", arch=None, width=1.0,
-                          single_width=0.5, seed: int = 0, symmetric: bool = True,
+                          single_width=0.5, channels: str = "merged", seed: int = 0,
+                          symmetric: bool = True,
                           workers: int = 2, threads=None, modes=MODES,
                           progress=None) -> dict:
     """Build the shapes set, train one network per input mode, score every split.
@@ -66,6 +67,8 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
     single_width : float, optional
         Width factor of the touch-only and depth-only networks, which are limited by what
         one modality tells, not by their size.
+    channels : {"merged", "separate", "offsets"}
+        Input channel layout of every network (:mod:`visuotactile.models.inputs`).
     symmetric : bool
         Also score every network averaged over the grid's mirror images
         (:mod:`visuotactile.models.symmetry`), in ``results_symmetric``.
@@ -113,7 +116,7 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
         ckpt = out / f"{variant}_{mode.replace('+', '_')}.pt"
         fused = mode == "depth+tactile"
         w = width if fused else single_width
-        train(data, ckpt, inputs=mode, arch=arch, hparams=None if w is None else {"width": w},
+        train(data, ckpt, inputs=mode, channels=channels, arch=arch, hparams=None if w is None else {"width": w},
               steps=steps if fused else single_steps, lr=lr, schedule=schedule,
               touch_augment=(mode != "depth"), seed=seed, threads=threads, progress=progress)
         results[mode] = split_scores(ckpt, data)
@@ -124,7 +127,7 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
                          "views_per_mesh": views_per_mesh, "steps": steps,
                          "single_steps": single_steps, "lr": lr, "schedule": schedule,
                          "arch": arch or "vtnet", "width": width,
-                         "single_width": single_width, "seed": seed,
+                         "single_width": single_width, "channels": channels, "seed": seed,
                          "data": str(data), "wall_s": time.perf_counter() - t0,
                          "train_wall_s": timing},  # training only, from the logs
               "results": results, "paper": PAPER}
@@ -181,7 +184,8 @@ def run_cli(args) -> int:
                               steps=args.steps, single_steps=args.single_steps,
                               lr=args.lr, schedule=args.schedule,
                               arch=args.arch, width=args.width,
-                              single_width=args.single_width, seed=args.seed,
+                              single_width=args.single_width, channels=args.channels,
+                              seed=args.seed,
                               workers=args.workers, threads=args.threads,
                               modes=args.modes or MODES)
     print(shapes_markdown(r))

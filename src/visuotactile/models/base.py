@@ -14,7 +14,7 @@ from torch import nn
 
 from ..errors import InputError
 from ..grid import GRID_DIM
-from .inputs import check_input_spec
+from .inputs import check_input_spec, in_channels, layout_of
 
 __all__ = ["CompletionNet"]
 
@@ -28,13 +28,14 @@ class CompletionNet(nn.Module):
     Attributes
     ----------
     in_channels : int
-        Input channels (1 merged, 2 separate).
+        Input channels (1 merged, 2 separate, 4 offsets;
+        :data:`~visuotactile.models.inputs.CHANNEL_COUNTS`).
     input_mode : str
         The sensors the network was trained on (``"depth"``, ``"tactile"``,
         ``"depth+tactile"``); set by the trainer and by
         :func:`visuotactile.models.checkpoint.load_model`.
     channels : str
-        ``"merged"`` or ``"separate"``; likewise.
+        ``"merged"``, ``"separate"`` or ``"offsets"``; likewise.
     hparams : dict
         Keyword arguments (besides ``in_channels``) that rebuild the architecture.
     """
@@ -50,18 +51,15 @@ class CompletionNet(nn.Module):
 
     def __init__(self, in_channels: int = 1):
         super().__init__()
-        if in_channels not in (1, 2):
-            raise InputError(f"in_channels must be 1 (merged) or 2 (depth, tactile); "
-                             f"got {in_channels}")
+        self.channels = layout_of(in_channels)   # refuses a count no layout has
         self.in_channels = int(in_channels)
         self.hparams: dict = {}
         self.input_mode = "depth+tactile"
-        self.channels = "merged" if in_channels == 1 else "separate"
 
     def set_input_spec(self, input_mode: str, channels: str) -> None:
         """Record which sensors and channel layout the network reads."""
         check_input_spec(input_mode, channels)
-        want = 1 if channels == "merged" else 2
+        want = in_channels(channels)
         if want != self.in_channels:
             raise InputError(f"channel layout {channels!r} needs {want} input channel(s); "
                              f"this {self.arch} network has {self.in_channels}")

@@ -7,6 +7,14 @@ channels (channel 0 depth, channel 1 touch), which lets a network tell a seen vo
 felt one. Both layouts are supported; a model records which one it was trained on
 (:mod:`visuotactile.models.checkpoint`) and the dataset and the completion both build their
 input here, so training and use can never disagree.
+
+A third layout, ``"offsets"``, adds to the merged occupancy the mean position of the depth
+points inside each voxel (:meth:`visuotactile.grid.VoxelGrid.point_offsets`): three more
+channels that keep what the binary grid throws away, where within a voxel the camera saw the
+surface. A completion has to place the occluded surfaces to a voxel, and the truth marks a
+voxel full when the object merely grazes it; from occupancy alone a network can only guess
+which boundary voxels a face grazes, from the offsets it can read the face's position off
+each column it sees. Touches carry no offsets: Algorithm 1 puts them at voxel centres.
 """
 from __future__ import annotations
 
@@ -15,12 +23,16 @@ import numpy as np
 from ..errors import InputError
 from ..grid import GRID_DIM
 
-__all__ = ["INPUT_MODES", "CHANNEL_LAYOUTS", "in_channels", "make_input", "check_input_spec"]
+__all__ = ["INPUT_MODES", "CHANNEL_LAYOUTS", "CHANNEL_COUNTS", "in_channels", "layout_of",
+           "make_input", "check_input_spec"]
 
 #: which sensors feed the network
 INPUT_MODES = ("depth", "tactile", "depth+tactile")
-#: how they are laid out: one merged occupancy channel, or depth and touch apart
-CHANNEL_LAYOUTS = ("merged", "separate")
+#: how they are laid out: one merged occupancy channel, depth and touch apart, or the merged
+#: occupancy and the depth points' mean offset within each voxel (module docstring)
+CHANNEL_LAYOUTS = ("merged", "separate", "offsets")
+#: input channels of each layout
+CHANNEL_COUNTS = {"merged": 1, "separate": 2, "offsets": 4}
 
 
 def check_input_spec(input_mode: str, channels: str) -> None:
@@ -34,9 +46,18 @@ def check_input_spec(input_mode: str, channels: str) -> None:
 
 
 def in_channels(channels: str) -> int:
-    """Number of input channels of a channel layout (1 merged, 2 separate)."""
+    """Number of input channels of a channel layout (:data:`CHANNEL_COUNTS`)."""
     check_input_spec("depth", channels)
-    return 1 if channels == "merged" else 2
+    return CHANNEL_COUNTS[channels]
+
+
+def layout_of(n_channels: int) -> str:
+    """The channel layout with ``n_channels`` input channels."""
+    for name, count in CHANNEL_COUNTS.items():
+        if count == n_channels:
+            return name
+    raise InputError(f"no channel layout has {n_channels} input channels; expected one of "
+                     + ", ".join(f"{c} ({n})" for n, c in CHANNEL_COUNTS.items()))
 
 
 def _as_grid(occ, name: str) -> np.ndarray:
@@ -48,7 +69,7 @@ def _as_grid(occ, name: str) -> np.ndarray:
 
 
 def make_input(depth_occ, tactile_occ, input_mode: str = "depth+tactile",
-               channels: str = "merged") -> np.ndarray:
+               channels: str = "merged", depth_offsets=None) -> np.ndarray:
     """The network input for one view.
 
     Parameters
@@ -61,14 +82,29 @@ def make_input(depth_occ, tactile_occ, input_mode: str = "depth+tactile",
         ``"depth"``.
     input_mode : {"depth", "tactile", "depth+tactile"}
         Which grids the network sees; the other is left out (merged) or zero (separate).
-    channels : {"merged", "separate"}
+    channels : {"merged", "separate", "offsets"}
         ``"merged"``: one channel, the logical OR of the grids in use (the paper's shared
-        occupancy map). ``"separate"``: two channels ``[depth, tactile]``.
+        occupancy map). ``"separate"``: two channels ``[depth, tactile]``. ``"offsets"``:
+        the merged channel, then the depth points' mean ``x, y, z`` offsets within each
+        depth voxel (module docstring).
+    depth_offsets : (3, 40, 40, 40) float, optional
+        :meth:`~visuotactile.grid.VoxelGrid.point_offsets` of the depth cloud; needed by
+        ``"offsets"`` when depth is in use, ignored otherwise.
 
     Returns
     -------
     (C, 40, 40, 40) float32
-        C = 1 for merged, 2 for separate; values 0 or 1.
+        C = 1 for merged, 2 for separate, 4 for offsets; occupancy 0 or 1, offsets in
+        [-0.5, 0.5] (0 outside the depth voxels).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> depth = np.zeros((40, 40, 40), bool); depth[20, 20, 10] = True
+    >>> off = np.zeros((3, 40, 40, 40), np.float32); off[:, 20, 20, 10] = (0.1, -0.2, 0.3)
+    >>> x = make_input(depth, None, "depth", "offsets", depth_offsets=off)
+    >>> x.shape, x[:, 20, 20, 10].astype(float).round(2).tolist()
+    ((4, 40, 40, 40), [1.0, 0.1, -0.2, 0.3])
     """
     check_input_spec(input_mode, channels)
     use_depth = input_mode in ("depth", "depth+tactile")
@@ -82,4 +118,16 @@ def make_input(depth_occ, tactile_occ, input_mode: str = "depth+tactile",
     touch = _as_grid(tactile_occ, "tactile") if use_touch else empty
     if channels == "merged":
         return (depth | touch)[None].astype(np.float32)
-    return np.stack([depth, touch]).astype(np.float32)
+    if channels == "separate":
+        return np.stack([depth, touch]).astype(np.float32)
+    offsets = np.zeros((3,) + (GRID_DIM,) * 3, dtype=np.float32)
+    if use_depth:
+        if depth_offsets is None:
+            raise InputError("channel layout 'offsets' needs the depth points' offsets "
+                             "(VoxelGrid.point_offsets of the depth cloud); got None")
+        given = np.asarray(depth_offsets, dtype=np.float32)
+        if given.shape != offsets.shape:
+            raise InputError(f"depth offsets must have shape {offsets.shape}; got {given.shape}")
+        # only where a depth point is: a grid from another cloud must not leak in
+        offsets = np.where(depth, given, 0.0).astype(np.float32)
+    return np.concatenate([(depth | touch)[None].astype(np.float32), offsets])

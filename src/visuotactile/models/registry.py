@@ -28,7 +28,8 @@ def build_model(arch: str = DEFAULT_ARCH, in_channels: int = 1, **hparams) -> Co
     arch : str
         A key of :data:`ARCHITECTURES`.
     in_channels : int
-        1 (merged occupancy) or 2 (depth and touch channels).
+        1 (merged occupancy), 2 (depth and touch channels) or 4 (merged occupancy and
+        the depth points' sub-voxel offsets); see :mod:`visuotactile.models.inputs`.
     **hparams
         The architecture's keyword arguments (e.g. ``width``).
 

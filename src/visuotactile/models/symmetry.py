@@ -10,6 +10,9 @@ ground truth alike, and a mirrored scene is as physical as the original (a pinho
 sees the mirror image of the mirrored scene).
 Depth (z) has no such symmetry: the camera is on one side. The eight maps (the symmetries
 of a square: optional swap, then optional flips) form the group :data:`SYMMETRIES`.
+A field of vectors on the grid (the ``"offsets"`` input's sub-voxel point positions,
+:mod:`.inputs`) maps with its components too: a swap swaps their x and y, a flip negates
+the flipped component (``vector_axis``; :func:`apply_symmetry_to_input`).
 
 A network trained on views of every yaw has seen all eight kinds of scene, but its
 errors are not symmetric; averaging its probabilities over the eight mirror images of
@@ -40,7 +43,7 @@ import numpy as np
 from ..errors import InputError
 
 __all__ = ["Symmetry", "SYMMETRIES", "apply_symmetry", "invert_symmetry",
-           "average_over_symmetries"]
+           "apply_symmetry_to_input", "invert_symmetry_of_input", "average_over_symmetries"]
 
 
 class Symmetry(NamedTuple):
@@ -56,7 +59,24 @@ SYMMETRIES = tuple(Symmetry(s, fx, fy) for s in (False, True) for fx in (False, 
                    for fy in (False, True))
 
 
-def apply_symmetry(a: np.ndarray, sym: Symmetry) -> np.ndarray:
+def _map_components(a: np.ndarray, sym: Symmetry, vector_axis: int, inverse: bool) -> np.ndarray:
+    """Map the (x, y, z) components held along ``vector_axis`` (a copy)."""
+    if a.shape[vector_axis] != 3:
+        raise InputError(f"vector axis {vector_axis} must hold 3 components (x, y, z); "
+                         f"got {a.shape[vector_axis]}")
+    v = np.moveaxis(np.array(a, copy=True), vector_axis, 0)
+    if sym.swap and not inverse:
+        v[[0, 1]] = v[[1, 0]]
+    if sym.flip_x:
+        v[0] = -v[0]
+    if sym.flip_y:
+        v[1] = -v[1]
+    if sym.swap and inverse:
+        v[[0, 1]] = v[[1, 0]]
+    return np.moveaxis(v, 0, vector_axis)
+
+
+def apply_symmetry(a: np.ndarray, sym: Symmetry, vector_axis=None) -> np.ndarray:
     """Map an array whose last three axes are the grid's ``(x, y, z)``.
 
     Parameters
@@ -64,11 +84,21 @@ def apply_symmetry(a: np.ndarray, sym: Symmetry) -> np.ndarray:
     a : (..., X, Y, Z) array
         Inputs ``[B, C, 40, 40, 40]``, probabilities ``[B, 40, 40, 40]`` or one grid.
     sym : Symmetry
+    vector_axis : int, optional
+        An axis (before the last three) holding the ``(x, y, z)`` components of a vector
+        per voxel; they are mapped too (module docstring).
 
     Returns
     -------
     array
-        A view of ``a`` (no copy).
+        A view of ``a`` (no copy) without ``vector_axis``, else a new array.
+
+    Examples
+    --------
+    >>> v = np.zeros((3, 2, 2, 1)); v[:, 0, 1, 0] = (0.1, 0.2, 0.3)   # one vector at (0, 1)
+    >>> m = apply_symmetry(v, Symmetry(swap=True, flip_x=True, flip_y=False), vector_axis=0)
+    >>> m[:, 0, 0, 0].tolist()          # now at (1 - 1, 0): its x, y swapped, then x negated
+    [-0.2, 0.1, 0.3]
     """
     if a.ndim < 3:
         raise InputError(f"need an array whose last three axes are x, y, z; got shape {a.shape}")
@@ -78,11 +108,13 @@ def apply_symmetry(a: np.ndarray, sym: Symmetry) -> np.ndarray:
         a = a[..., ::-1, :, :]
     if sym.flip_y:
         a = a[..., :, ::-1, :]
-    return a
+    return a if vector_axis is None else _map_components(a, sym, vector_axis, inverse=False)
 
 
-def invert_symmetry(a: np.ndarray, sym: Symmetry) -> np.ndarray:
+def invert_symmetry(a: np.ndarray, sym: Symmetry, vector_axis=None) -> np.ndarray:
     """The inverse map of :func:`apply_symmetry` (flips first, then the swap)."""
+    if vector_axis is not None:
+        a = _map_components(a, sym, vector_axis, inverse=True)
     if sym.flip_y:
         a = a[..., :, ::-1, :]
     if sym.flip_x:
@@ -92,8 +124,37 @@ def invert_symmetry(a: np.ndarray, sym: Symmetry) -> np.ndarray:
     return a
 
 
+def apply_symmetry_to_input(x: np.ndarray, sym: Symmetry, channels: str = "merged") -> np.ndarray:
+    """Map network inputs ``[..., C, X, Y, Z]`` of a channel layout (:mod:`.inputs`).
+
+    Occupancy channels map as grids; the ``"offsets"`` layout's channels 1-3 are a vector
+    field and map with their components.
+
+    Returns
+    -------
+    array
+        A new C-contiguous array.
+    """
+    if channels != "offsets":
+        return np.ascontiguousarray(apply_symmetry(x, sym))
+    if x.ndim < 4 or x.shape[-4] != 4:
+        raise InputError(f"'offsets' inputs need 4 channels on axis -4; got shape {x.shape}")
+    occ = apply_symmetry(x[..., :1, :, :, :], sym)
+    vec = apply_symmetry(x[..., 1:, :, :, :], sym, vector_axis=x.ndim - 4)
+    return np.ascontiguousarray(np.concatenate([occ, vec], axis=-4))
+
+
+def invert_symmetry_of_input(x: np.ndarray, sym: Symmetry, channels: str = "merged") -> np.ndarray:
+    """The inverse of :func:`apply_symmetry_to_input`."""
+    if channels != "offsets":
+        return np.ascontiguousarray(invert_symmetry(x, sym))
+    occ = invert_symmetry(x[..., :1, :, :, :], sym)
+    vec = invert_symmetry(x[..., 1:, :, :, :], sym, vector_axis=x.ndim - 4)
+    return np.ascontiguousarray(np.concatenate([occ, vec], axis=-4))
+
+
 def average_over_symmetries(predict: Callable[[np.ndarray], np.ndarray],
-                            x: np.ndarray) -> np.ndarray:
+                            x: np.ndarray, channels: str = "merged") -> np.ndarray:
     """Mean of ``predict`` over the eight mirror images of each input, mapped back.
 
     Parameters
@@ -104,6 +165,9 @@ def average_over_symmetries(predict: Callable[[np.ndarray], np.ndarray],
         ``8 * B`` mirrored inputs, so its own batching bounds the memory.
     x : (B, C, X, Y, Z) array
         With X == Y (a swap must keep the shape).
+    channels : str
+        The inputs' channel layout (:data:`~visuotactile.models.inputs.CHANNEL_LAYOUTS`):
+        ``"offsets"`` inputs map their offset channels as vectors.
 
     Returns
     -------
@@ -113,7 +177,7 @@ def average_over_symmetries(predict: Callable[[np.ndarray], np.ndarray],
     if x.ndim != 5 or x.shape[2] != x.shape[3]:
         raise InputError(f"need inputs of shape (B, C, X, X, Z); got {x.shape}")
     b = len(x)
-    stacked = np.concatenate([np.ascontiguousarray(apply_symmetry(x, s)) for s in SYMMETRIES])
+    stacked = np.concatenate([apply_symmetry_to_input(x, s, channels) for s in SYMMETRIES])
     p = np.asarray(predict(stacked), dtype=np.float32)
     if p.shape != (len(stacked),) + x.shape[2:]:
         raise InputError(f"predict returned shape {p.shape}; expected "

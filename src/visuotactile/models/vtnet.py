@@ -91,7 +91,8 @@ class VTNet(CompletionNet):
     Parameters
     ----------
     in_channels : int
-        1 (merged occupancy) or 2 (depth and touch channels).
+        1 (merged occupancy), 2 (depth and touch channels) or 4 (merged occupancy and
+        the depth points' sub-voxel offsets); see :mod:`visuotactile.models.inputs`.
     width : float
         Scales every channel count (default 1.0).
     layers : int
