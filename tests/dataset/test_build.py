@@ -119,6 +119,7 @@ def test_cli_build_info_and_torch_dataset(mesh_dir, tmp_path, capsys):
     assert main(["dataset", "info", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "holdout_mesh" in printed and "truth vox" in printed
+    assert info["depth_offsets"] and "depth offsets: recorded" in printed
 
     train = TripletDataset(out, "train", inputs="depth+tactile")
     x, y = train[0]

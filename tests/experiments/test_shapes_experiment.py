@@ -50,6 +50,7 @@ def test_shapes_experiment_command_runs_end_to_end(tmp_path, capsys):
     table = (out / "hypotheses_results.md").read_text()
     assert "| depth+tactile |" in table and "| depth+tactile, mirror-averaged |" in table
     assert "width 0.25 for depth+tactile, 0.125 for one modality" in table
+    assert "merged occupancy input (the paper's)" in table
     widths = {m: load_checkpoint(out / f"hypotheses_{m}.pt")["hparams"]["width"]
               for m in ("depth", "tactile", "depth_tactile")}
     assert widths == {"depth": 0.125, "tactile": 0.125, "depth_tactile": 0.25}
@@ -64,3 +65,16 @@ def test_shapes_experiment_command_runs_end_to_end(tmp_path, capsys):
     assert main(args[:5] + ["6"] + args[6:]) == 2
     assert "was built with" in capsys.readouterr().err
     assert (out / "shapes_hypotheses.h5").read_bytes() == before
+
+
+def test_shapes_experiment_trains_on_the_chosen_channel_layout(tmp_path):
+    out = tmp_path / "offsets"
+    assert main(["experiment", "shapes", "--out", str(out), "--shapes", "5",
+                 "--views-per-mesh", "2", "--modes", "depth", "--single-steps", "2",
+                 "--single-width", "0.125", "--channels", "offsets", "--workers", "1",
+                 "--threads", "1"]) == 0
+    ckpt = load_checkpoint(out / "hypotheses_depth.pt")
+    assert (ckpt["channels"], ckpt["in_channels"]) == ("offsets", 4)
+    res = json.loads((out / "hypotheses_results.json").read_text())
+    assert res["config"]["channels"] == "offsets" and set(res["results"]) == {"depth"}
+    assert "sub-voxel offsets" in (out / "hypotheses_results.md").read_text()

@@ -22,7 +22,9 @@ def dataset_info(path) -> dict:
     -------
     dict
         ``config``, ``n_views``, ``meshes`` (total, ok, skipped with reasons) and, per split,
-        ``n_views``, ``n_meshes`` and mean/min/max occupied voxels of depth, touch and truth.
+        ``n_views``, ``n_meshes`` and mean/min/max occupied voxels of depth, touch and truth;
+        ``depth_offsets``: whether the file records the depth points' sub-voxel offsets
+        (needed by the ``"offsets"`` channel layout).
     """
     with open_dataset(path) as f:
         config = read_config(f)
@@ -32,6 +34,7 @@ def dataset_info(path) -> dict:
         status = [s.decode() if isinstance(s, bytes) else s for s in f["meshes/status"][:]]
         names = [s.decode() if isinstance(s, bytes) else s for s in f["meshes/name"][:]]
         n_rendered = int(f["meshes/n_rendered"][:].sum())
+        has_offsets = "depth_offsets" in f["views"]
     splits = {}
     for name in SPLITS:
         rows = split == SPLIT_CODES[name]
@@ -45,7 +48,7 @@ def dataset_info(path) -> dict:
     return {"path": str(path), "config": config, "n_views": int(len(split)),
             "n_rendered": n_rendered,
             "meshes": {"total": len(names), "ok": len(names) - len(skipped), "skipped": skipped},
-            "splits": splits}
+            "splits": splits, "depth_offsets": has_offsets}
 
 
 def format_info(info: dict) -> str:
@@ -61,6 +64,8 @@ def format_info(info: dict) -> str:
                      f"{mean('tactile_voxels'):>11}{mean('truth_voxels'):>11}")
     for n, s in info["meshes"]["skipped"].items():
         lines.append(f"skipped {n}: {s}")
+    lines.append("depth offsets: " + ("recorded" if info.get("depth_offsets") else
+                                      "not recorded (rebuild to train --channels offsets)"))
     lines.append("config: " + json.dumps(info["config"], sort_keys=True))
     return "\n".join(lines)
 

@@ -174,8 +174,16 @@ def shapes_markdown(result: dict) -> str:
                  + (f" for depth+tactile, {single} for one modality" if single != width else "")
                  + f"), {c['steps']} steps for depth+tactile, "
                  f"{c.get('single_steps', c['steps'])} for one modality, lr {c['lr']} "
-                 f"({c.get('schedule', 'constant')}), seed {c['seed']}")
+                 f"({c.get('schedule', 'constant')}), "
+                 + _LAYOUT_NOTES.get(c.get("channels", "merged"), f"{c['channels']} input")
+                 + f", seed {c['seed']}")
     return "\n".join(lines) + "\n"
+
+
+#: how the table's footer names each input layout (visuotactile.models.inputs)
+_LAYOUT_NOTES = {"merged": "merged occupancy input (the paper's)",
+                 "separate": "depth and touch as two input channels",
+                 "offsets": "merged occupancy and the depth points' sub-voxel offsets as input"}
 
 
 def run_cli(args) -> int:
