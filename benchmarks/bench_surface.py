@@ -133,7 +133,8 @@ def main(argv=None) -> int:
         if net is None:
             prob = synthetic_probabilities(truth, rng)
         else:
-            x = network_input(net, grid.voxelize(depth), grid.voxelize(touches))
+            x = network_input(net, grid.voxelize(depth), grid.voxelize(touches),
+                              grid.point_offsets(depth))
             prob = np.asarray(net.predict_proba(x))[0]
         row = {"mesh": name, "view": view,
                "jaccard_40": metrics.jaccard(prob >= 0.5, truth)}

@@ -266,7 +266,6 @@ def process_mesh(spec: MeshSpec, config: BuildConfig, mesh_split: int, mesh_seed
     return out
 
 
-
 def _worker(job):
     index, spec, config, mesh_split, mesh_seed = job
     return index, process_mesh(spec, config, mesh_split, mesh_seed)

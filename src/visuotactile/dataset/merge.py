@@ -47,7 +47,7 @@ def merge_datasets(inputs, out) -> dict:
         raise InputError(f"output {out} is also an input; choose another name")
     views = {k: [] for k in VIEW_FIELDS}
     meshes = {k: [] for k in MESH_FIELDS}
-    configs, offset, offsets = [], 0, []
+    configs, offset, depth_offsets = [], 0, []
     for p in inputs:
         with open_dataset(p) as f:
             configs.append(read_config(f))
@@ -55,7 +55,8 @@ def merge_datasets(inputs, out) -> dict:
             for k in VIEW_FIELDS:
                 arr = f[f"views/{k}"][()]
                 views[k].append(arr + offset if k == "mesh_index" else arr)
-            offsets.append(f["views/depth_offsets"][()] if "depth_offsets" in f["views"] else None)
+            depth_offsets.append(f["views/depth_offsets"][()] if "depth_offsets" in f["views"]
+                                 else None)
             for k in MESH_FIELDS:
                 meshes[k].append(f[f"meshes/{k}"][()])
             offset += len(f["meshes/name"])
@@ -81,8 +82,8 @@ def merge_datasets(inputs, out) -> dict:
                                  compression="lzf")
             else:
                 g.create_dataset(k, data=arr)
-        if all(o is not None for o in offsets):   # only if every input has them
-            write_offsets(g, [row for part in offsets for row in part])
+        if all(o is not None for o in depth_offsets):   # only if every input has them
+            write_offsets(g, [row for part in depth_offsets for row in part])
         m = f.create_group("meshes")
         for k in MESH_FIELDS:
             arr = np.concatenate(meshes[k])
