@@ -211,6 +211,21 @@ def test_depth_offsets_are_recorded_read_back_and_mirrored(mesh_dir, tmp_path):
     assert x.shape == (4, 40, 40, 40)
     assert (x[0][grid.voxelize(pts)] == 1).all()
     np.testing.assert_allclose(x[1:], grid.point_offsets(pts), atol=1e-3)   # float16 storage
+
+    # and complete() feeds a network the input it was trained on, from the clouds alone
+    class Recorder:
+        input_mode, channels, inputs = "depth+tactile", "offsets", []
+
+        def predict_proba(self, batch):
+            self.inputs.append(np.array(batch))
+            return np.full((len(batch), 40, 40, 40), 0.9, np.float32)
+
+    with h5py.File(out, "r") as f:
+        touches = f["views/touch_points"][row]
+    from visuotactile.completion import complete
+    net = Recorder()
+    complete(pts, touches[np.isfinite(touches[:, 0])], method="cnn", model=net)
+    np.testing.assert_allclose(net.inputs[0][0], x, atol=1e-3)
     # mirror augmentation maps the offsets as vectors, with the grids
     x, y = (a.numpy() for a in ds[0])
     mirrored = TripletDataset(out, "train", channels="offsets", mirror_augment=True, seed=2)
