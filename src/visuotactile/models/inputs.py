@@ -15,6 +15,9 @@ surface. A completion has to place the occluded surfaces to a voxel, and the tru
 voxel full when the object merely grazes it; from occupancy alone a network can only guess
 which boundary voxels a face grazes, from the offsets it can read the face's position off
 each column it sees. Touches carry no offsets: Algorithm 1 puts them at voxel centres.
+On the geometric shapes (Section IV) the full-width depth + touch ``vtnet`` reaches 0.972
+holdout-mesh Jaccard with offsets against 0.969 without, after the same 6,000 steps, and
+was ahead at 59 of the run's 60 evaluations (``docs/results/hypotheses_results_offsets.md``).
 """
 from __future__ import annotations
 
