@@ -1,4 +1,6 @@
 import hashlib
+import shutil
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -165,11 +167,19 @@ def test_cli_refuses_bad_input(tmp_path, capsys):
     assert "not" in capsys.readouterr().err
 
 
-def test_merge_keeps_each_sources_splits(mesh_dir, tmp_path):
-    a, b = tmp_path / "a.h5", tmp_path / "b.h5"
+@pytest.fixture(scope="module")
+def merge_sources(mesh_dir, tmp_path_factory):
+    """Two triplet files of different meshes: the mesh folder's and procedural objects."""
+    d = tmp_path_factory.mktemp("sources")
+    a, b = d / "a.h5", d / "b.h5"
     build_dataset(mesh_specs(meshes=str(mesh_dir)), a, _config(), workers=1)
     build_dataset(mesh_specs(procedural=3), b,
                   BuildConfig(source="p", views_per_mesh=3, holdout_meshes=0.0), workers=1)
+    return a, b
+
+
+def test_merge_keeps_each_sources_splits(merge_sources, tmp_path):
+    a, b = merge_sources
     out = tmp_path / "ab.h5"
     assert main(["dataset", "merge", str(a), str(b), "--out", str(out)]) == 0
     ia, ib, iab = dataset_info(a), dataset_info(b), dataset_info(out)
@@ -235,11 +245,8 @@ def test_depth_offsets_are_recorded_read_back_and_mirrored(mesh_dir, tmp_path):
         assert any(np.array_equal(mx, im) for im in images)
 
 
-def test_offsets_survive_a_merge_and_their_absence_is_reported(mesh_dir, tmp_path):
-    a, b = tmp_path / "a.h5", tmp_path / "b.h5"
-    build_dataset(mesh_specs(meshes=str(mesh_dir)), a, _config(), workers=1)
-    build_dataset(mesh_specs(procedural=2), b,
-                  BuildConfig(source="p", views_per_mesh=3, holdout_meshes=0.0), workers=1)
+def test_offsets_survive_a_merge_and_their_absence_is_reported(merge_sources, tmp_path):
+    a, b = merge_sources
     ab = tmp_path / "ab.h5"
     assert main(["dataset", "merge", str(a), str(b), "--out", str(ab)]) == 0
     with h5py.File(a, "r") as fa, h5py.File(b, "r") as fb, h5py.File(ab, "r") as f:
@@ -249,6 +256,7 @@ def test_offsets_survive_a_merge_and_their_absence_is_reported(mesh_dir, tmp_pat
             own = part["views/depth_offsets"][()]
             np.testing.assert_array_equal(merged[rows][:, :own.shape[1]], own)
             assert np.isnan(merged[rows][:, own.shape[1]:]).all()
+    b = Path(shutil.copy(b, tmp_path / "b_old.h5"))   # the shared file stays as built
     with h5py.File(b, "a") as f:             # a file from before the offsets were recorded
         del f["views/depth_offsets"]
     with pytest.raises(InputError, match="rebuild it"):

@@ -25,6 +25,15 @@ def test_eight_distinct_maps_each_undone_by_its_inverse():
         assert apply_symmetry(a, s).shape[-1] == 5      # depth is never touched
 
 
+def _mirrored_scenes(pts, c):
+    """The cloud mirrored in x about ``c``, and with x and y swapped about it, each with its
+    grid symmetry."""
+    mirrored_x = pts.copy()
+    mirrored_x[:, 0] = 2 * c[0] - pts[:, 0]
+    swapped = np.stack([pts[:, 1] - c[1] + c[0], pts[:, 0] - c[0] + c[1], pts[:, 2]], 1)
+    return ((mirrored_x, SYMMETRIES[2]), (swapped, SYMMETRIES[4]))
+
+
 def test_a_mirrored_cloud_lands_in_the_mirrored_voxels():
     # the premise of the module: mirroring the scene about the cloud's box centre in x (or
     # swapping x and y) maps the 40^3 grid onto itself, voxel i to 39 - i; the two points
@@ -35,10 +44,7 @@ def test_a_mirrored_cloud_lands_in_the_mirrored_voxels():
     grid = VoxelGrid.from_points(pts)
     c = grid.center
     occ = grid.voxelize(pts)
-    mirrored_x = pts.copy()
-    mirrored_x[:, 0] = 2 * c[0] - pts[:, 0]
-    swapped = np.stack([pts[:, 1] - c[1] + c[0], pts[:, 0] - c[0] + c[1], pts[:, 2]], 1)
-    for moved, s in ((mirrored_x, SYMMETRIES[2]), (swapped, SYMMETRIES[4])):
+    for moved, s in _mirrored_scenes(pts, c):
         g2 = VoxelGrid.from_points(moved)
         np.testing.assert_allclose(g2.center, c, atol=1e-12)
         wrong = np.argwhere(g2.voxelize(moved) != apply_symmetry(occ, s))
@@ -78,10 +84,7 @@ def test_offsets_of_a_mirrored_cloud_are_the_mapped_offsets():
     grid = VoxelGrid.from_points(pts)
     c = grid.center
     off = grid.point_offsets(pts)
-    mirrored_x = pts.copy()
-    mirrored_x[:, 0] = 2 * c[0] - pts[:, 0]
-    swapped = np.stack([pts[:, 1] - c[1] + c[0], pts[:, 0] - c[0] + c[1], pts[:, 2]], 1)
-    for moved, s in ((mirrored_x, SYMMETRIES[2]), (swapped, SYMMETRIES[4])):
+    for moved, s in _mirrored_scenes(pts, c):
         g2 = VoxelGrid.from_points(moved)
         mapped = apply_symmetry(off, s, vector_axis=0)
         same = g2.voxelize(moved) == apply_symmetry(grid.voxelize(pts), s)

@@ -110,20 +110,17 @@ def read_grids(f, row: int) -> dict:
 
 
 # ----------------------------------------------------------------------------- offsets
-def pad_offsets(offsets, width=None) -> np.ndarray:
+def pad_offsets(offsets) -> np.ndarray:
     """Stack per-view ``(K_i, 3)`` depth offsets into ``(N, K, 3)`` float16, NaN-padded.
 
-    Rows may be NaN-padded already; ``width`` (K) defaults to the most offsets of a view.
+    Rows may be NaN-padded already; K is the most offsets of a view.
     """
     rows = []
     for o in offsets:
         r = np.asarray(o, dtype=np.float16).reshape(-1, 3)
         rows.append(r[~np.isnan(r[:, 0])])
-    k = max([len(r) for r in rows] + [0]) if width is None else int(width)
-    out = np.full((len(rows), k, 3), np.nan, dtype=np.float16)
+    out = np.full((len(rows), max([len(r) for r in rows] + [0]), 3), np.nan, dtype=np.float16)
     for i, r in enumerate(rows):
-        if len(r) > k:
-            raise InputError(f"view {i} has {len(r)} depth offsets; the table holds {k}")
         out[i, :len(r)] = r
     return out
 
@@ -136,7 +133,7 @@ def write_offsets(group, offsets) -> None:
                          compression="lzf" if arr.size else None)
 
 
-def read_offsets(f, rows, path="") -> np.ndarray:
+def read_offsets(f, rows) -> np.ndarray:
     """``(len(rows), K, 3)`` float16 depth offsets of some views of an open triplet file.
 
     Raises
@@ -145,7 +142,7 @@ def read_offsets(f, rows, path="") -> np.ndarray:
         If the file was built before the offsets were recorded.
     """
     if "depth_offsets" not in f["views"]:
-        raise InputError(f"dataset {path or f.filename} has no depth offsets (built before they "
+        raise InputError(f"dataset {f.filename} has no depth offsets (built before they "
                          "were recorded); rebuild it with 'visuotactile dataset build' to use "
                          "the 'offsets' channel layout")
     rows = np.asarray(rows)

@@ -57,7 +57,7 @@ class TripletDataset:
             self._tactile = f["views/tactile"][rows] if len(rows) else np.zeros((0, 8000), np.uint8)
             self._truth = f["views/truth"][rows] if len(rows) else np.zeros((0, 8000), np.uint8)
             self.mesh_index = f["views/mesh_index"][rows]
-            self._offsets = read_offsets(f, rows, path) if channels == "offsets" else None
+            self._offsets = read_offsets(f, rows) if channels == "offsets" else None
         self.rows = rows
         self.split, self.inputs, self.channels = split, inputs, channels
         self.touch_augment, self.mirror_augment, self.seed = touch_augment, mirror_augment, seed

@@ -56,7 +56,8 @@ def view_jaccards(model, data, split: str, batch_size: int = 32, max_views=None,
         items = [ds[int(i)] for i in idx[start:start + batch_size]]
         x = torch.stack([a for a, _ in items]).numpy()
         y = torch.stack([b for _, b in items]).numpy() > 0.5
-        prob = average_over_symmetries(net.predict_proba, x, net.channels) if symmetric else net.predict_proba(x)
+        prob = (average_over_symmetries(net.predict_proba, x, net.channels) if symmetric
+                else net.predict_proba(x))
         pred = prob >= 0.5
         inter = (pred & y).reshape(len(y), -1).sum(1)
         union = (pred | y).reshape(len(y), -1).sum(1)

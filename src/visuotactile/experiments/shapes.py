@@ -116,7 +116,8 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
         ckpt = out / f"{variant}_{mode.replace('+', '_')}.pt"
         fused = mode == "depth+tactile"
         w = width if fused else single_width
-        train(data, ckpt, inputs=mode, channels=channels, arch=arch, hparams=None if w is None else {"width": w},
+        train(data, ckpt, inputs=mode, channels=channels, arch=arch,
+              hparams=None if w is None else {"width": w},
               steps=steps if fused else single_steps, lr=lr, schedule=schedule,
               touch_augment=(mode != "depth"), seed=seed, threads=threads, progress=progress)
         results[mode] = split_scores(ckpt, data)

@@ -124,6 +124,17 @@ def invert_symmetry(a: np.ndarray, sym: Symmetry, vector_axis=None) -> np.ndarra
     return a
 
 
+def _map_input(x: np.ndarray, sym: Symmetry, channels: str, grid_map) -> np.ndarray:
+    # occupancy channels map as grids; the "offsets" layout's channels 1-3 as vectors
+    if channels != "offsets":
+        return np.ascontiguousarray(grid_map(x, sym))
+    if x.ndim < 4 or x.shape[-4] != 4:
+        raise InputError(f"'offsets' inputs need 4 channels on axis -4; got shape {x.shape}")
+    occ = grid_map(x[..., :1, :, :, :], sym)
+    vec = grid_map(x[..., 1:, :, :, :], sym, vector_axis=x.ndim - 4)
+    return np.ascontiguousarray(np.concatenate([occ, vec], axis=-4))
+
+
 def apply_symmetry_to_input(x: np.ndarray, sym: Symmetry, channels: str = "merged") -> np.ndarray:
     """Map network inputs ``[..., C, X, Y, Z]`` of a channel layout (:mod:`.inputs`).
 
@@ -135,22 +146,12 @@ def apply_symmetry_to_input(x: np.ndarray, sym: Symmetry, channels: str = "merge
     array
         A new C-contiguous array.
     """
-    if channels != "offsets":
-        return np.ascontiguousarray(apply_symmetry(x, sym))
-    if x.ndim < 4 or x.shape[-4] != 4:
-        raise InputError(f"'offsets' inputs need 4 channels on axis -4; got shape {x.shape}")
-    occ = apply_symmetry(x[..., :1, :, :, :], sym)
-    vec = apply_symmetry(x[..., 1:, :, :, :], sym, vector_axis=x.ndim - 4)
-    return np.ascontiguousarray(np.concatenate([occ, vec], axis=-4))
+    return _map_input(x, sym, channels, apply_symmetry)
 
 
 def invert_symmetry_of_input(x: np.ndarray, sym: Symmetry, channels: str = "merged") -> np.ndarray:
     """The inverse of :func:`apply_symmetry_to_input`."""
-    if channels != "offsets":
-        return np.ascontiguousarray(invert_symmetry(x, sym))
-    occ = invert_symmetry(x[..., :1, :, :, :], sym)
-    vec = invert_symmetry(x[..., 1:, :, :, :], sym, vector_axis=x.ndim - 4)
-    return np.ascontiguousarray(np.concatenate([occ, vec], axis=-4))
+    return _map_input(x, sym, channels, invert_symmetry)
 
 
 def average_over_symmetries(predict: Callable[[np.ndarray], np.ndarray],
