@@ -4,7 +4,10 @@ For each architecture (the project's ``vtnet`` and Varley et al. 2017's ``varley
 input layout (one merged channel, or depth and touch as two), it reports the parameter
 count, the forward FLOPs per grid (``torch.utils.flop_counter``), the median forward time per
 grid at batch 1 and at batch 32 (no grad, eval mode), and training samples per second (one
-Adam step of voxel-wise cross-entropy on a batch of 32, median over repeats).
+Adam step of voxel-wise cross-entropy on a batch of 32, median over repeats). Where the CPU
+has fast bfloat16 (AVX512-BF16 or AMX), ``vtnet`` is timed again in bfloat16 mixed precision
+(:mod:`visuotactile.models.precision`, ``train --precision bf16``), at width 1 and 2, beside
+its float32 rows of the same run.
 
 ``varley2017`` at full width holds 430 M parameters (1.7 GB; with gradients and Adam's two
 moments about 7 GB): it is timed at full width where the machine's free memory allows, and
@@ -26,6 +29,7 @@ import torch.nn.functional as F
 from torch.utils.flop_counter import FlopCounterMode
 
 from visuotactile.models import build_model
+from visuotactile.models.precision import autocast, bf16_supported, memory_format
 
 #: bytes a full training step of varley2017 needs, with room for activations and others
 VARLEY_TRAIN_BYTES = 12e9
@@ -62,7 +66,8 @@ def _batch(n: int, channels: int, seed: int = 0):
 
 
 def bench_model(arch: str, channels: int, width: float, repeats: int = 5,
-                train_repeats: int = 3, train: bool = True, device="cpu") -> dict:
+                train_repeats: int = 3, train: bool = True, device="cpu",
+                precision: str = "fp32") -> dict:
     """Time one architecture.
 
     Parameters
@@ -76,6 +81,9 @@ def bench_model(arch: str, channels: int, width: float, repeats: int = 5,
         Timed repeats of the forward passes and of the training step (medians reported).
     train : bool
         Also time a training step.
+    device : str
+    precision : {"fp32", "bf16"}
+        Arithmetic, as ``train --precision`` runs it (autocast, channels-last on a CPU).
 
     Returns
     -------
@@ -84,12 +92,20 @@ def bench_model(arch: str, channels: int, width: float, repeats: int = 5,
         ``train_samples_per_s`` (None when not timed), plus the settings.
     """
     torch.manual_seed(0)
-    net = build_model(arch, channels, width=width).to(device)
-    row = {"arch": arch, "channels": channels, "width": width, "params": net.num_parameters()}
+    dev = torch.device(device)
+    fmt = memory_format(precision, dev)
+    net = build_model(arch, channels, width=width).to(dev, memory_format=fmt)
+    row = {"arch": arch, "channels": channels, "width": width, "precision": precision,
+           "params": net.num_parameters()}
     x1, _ = _batch(1, channels)
     x32, y32 = _batch(32, channels)
-    x1, x32, y32 = x1.to(device), x32.to(device), y32.to(device)
-    sync = torch.cuda.synchronize if torch.device(device).type == "cuda" else (lambda: None)
+    x1, x32 = (x.to(dev).contiguous(memory_format=fmt) for x in (x1, x32))
+    y32 = y32.to(dev)
+    sync = torch.cuda.synchronize if dev.type == "cuda" else (lambda: None)
+
+    def forward(x):
+        with autocast(precision, dev):
+            return net(x).float()
 
     net.eval()
     with torch.no_grad():
@@ -97,9 +113,9 @@ def bench_model(arch: str, channels: int, width: float, repeats: int = 5,
         with counter:
             net(x1)
         row["gflop_per_grid"] = counter.get_total_flops() / 1e9
-        row["forward_ms_b1"] = 1e3 * _median_seconds(lambda: (net(x1), sync()), repeats)
+        row["forward_ms_b1"] = 1e3 * _median_seconds(lambda: (forward(x1), sync()), repeats)
         row["forward_ms_per_grid_b32"] = 1e3 / 32 * _median_seconds(
-            lambda: (net(x32), sync()), max(1, repeats // 2))
+            lambda: (forward(x32), sync()), max(1, repeats // 2))
     row["train_samples_per_s"] = None
     if train:
         net.train()
@@ -107,7 +123,7 @@ def bench_model(arch: str, channels: int, width: float, repeats: int = 5,
 
         def step():
             opt.zero_grad(set_to_none=True)
-            F.binary_cross_entropy_with_logits(net(x32), y32).backward()
+            F.binary_cross_entropy_with_logits(forward(x32), y32).backward()
             opt.step()
             sync()
 
@@ -131,13 +147,17 @@ def main(argv=None) -> list:
     vw = args.varley_width
     if vw is None:
         vw = 1.0 if not avail < VARLEY_TRAIN_BYTES else 0.25
-    runs = [("vtnet", 1, 1.0, {}), ("vtnet", 2, 1.0, {}),
+    runs = [("vtnet", 1, 1.0, {}), ("vtnet", 2, 1.0, {}), ("vtnet", 4, 1.0, {}),
+            ("vtnet", 4, 2.0, {}),
             ("varley2017", 1, vw, {"train_repeats": 1 if vw >= 0.5 else 3}),
             ("varley2017", 2, vw, {"train": False})]
+    if bf16_supported(torch.device(args.device)):
+        bf16 = {"precision": "bf16"}
+        runs += [("vtnet", 1, 1.0, bf16), ("vtnet", 4, 1.0, bf16), ("vtnet", 4, 2.0, bf16)]
     print(f"# torch {torch.__version__}, {args.threads} threads, device {args.device}, "
           f"{os.cpu_count()} CPUs visible, load average {os.getloadavg()[0]:.1f}, "
           f"{avail / 1e9:.1f} GB available", flush=True)
-    header = (f"{'arch':<11} {'ch':>2} {'width':>5} {'params':>12} {'GFLOP':>7} "
+    header = (f"{'arch':<11} {'ch':>2} {'width':>5} {'prec':>4} {'params':>12} {'GFLOP':>7} "
               f"{'fwd b1 ms':>9} {'fwd b32 ms/grid':>15} {'train samples/s':>15}")
     print(header)
     rows = []
@@ -145,7 +165,8 @@ def main(argv=None) -> list:
         r = bench_model(arch, ch, width, repeats=args.repeats, device=args.device, **kw)
         rows.append(r)
         tr = "-" if r["train_samples_per_s"] is None else f"{r['train_samples_per_s']:.2f}"
-        print(f"{arch:<11} {ch:>2} {width:>5.2f} {r['params']:>12,} {r['gflop_per_grid']:>7.2f} "
+        print(f"{arch:<11} {ch:>2} {width:>5.2f} {r['precision']:>4} {r['params']:>12,} "
+              f"{r['gflop_per_grid']:>7.2f} "
               f"{r['forward_ms_b1']:>9.1f} {r['forward_ms_per_grid_b32']:>15.1f} {tr:>15}",
               flush=True)
     if args.json:

@@ -16,6 +16,7 @@ from visuotactile.cli import main as cli_main
 from visuotactile.errors import InputError
 from visuotactile.grid import pack
 from visuotactile.models import build_model, load_model, make_input
+from visuotactile.models.precision import bf16_supported
 from visuotactile.train import run_paths, train
 
 SMALL = {"width": 0.25}  # a fast VTNet for tests
@@ -78,6 +79,23 @@ def test_a_few_steps_lower_the_loss(splits, tmp_path):
     assert best.checkpoint_meta["step"] == res.best_step == max(hm, key=hm.get)
     assert best.checkpoint_meta["holdout"] == "holdout_mesh"
     assert (best.arch, best.input_mode, best.channels) == ("vtnet", "depth+tactile", "merged")
+
+
+@pytest.mark.skipif(not bf16_supported(torch.device("cpu")),
+                    reason="this CPU has no AVX512-BF16/AMX")
+def test_bf16_training_learns_and_keeps_float32_weights(splits, tmp_path):
+    torch.manual_seed(0)
+    before = mean_bce(build_model("vtnet", 1, **SMALL), splits["train"])
+    kw = dict(hparams=SMALL, batch_size=8, lr=3e-3, eval_every=10, eval_batches=1, seed=0,
+              threads=1)
+    res = train(splits, tmp_path / "m.pt", steps=30, precision="bf16", **kw)
+    assert mean_bce(res.model, splits["train"]) < 0.85 * before
+    best = load_model(res.out)
+    assert all(p.dtype == torch.float32 for p in best.parameters())
+    assert best.checkpoint_meta["config"]["precision"] == "bf16"
+    # a float32 run must not resume a bfloat16 one as if it were its own
+    with pytest.raises(InputError, match="another configuration"):
+        train(splits, tmp_path / "m.pt", steps=40, **kw)
 
 
 class Interrupting(Dataset):

@@ -96,6 +96,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="draw fresh Algorithm 1 touches for each training view at every access")
     p.add_argument("--mirror-augment", action="store_true",
                    help="map each training view by a random mirror symmetry of the grid")
+    p.add_argument("--precision", choices=["fp32", "bf16"], default="fp32",
+                   help="bf16: bfloat16 mixed precision, about 2x faster on CPUs with "
+                        "AVX512-BF16 or AMX (weights stay float32)")
     p.set_defaults(func=_dispatch("train"))
 
     # ---------------------------------------------------------------- complete
@@ -170,6 +173,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--workers", type=int, default=2)
     e.add_argument("--threads", type=int, default=None)
+    e.add_argument("--precision", choices=["fp32", "bf16"], default="fp32",
+                   help="training arithmetic (see 'train --precision'); scored in float32")
     e.set_defaults(func=_dispatch("experiments.shapes"))
 
     return parser

@@ -14,6 +14,12 @@ with warm restarts", without the restarts): the last steps, taken at a small rat
 the output on the boundary voxels that a constant rate keeps flipping. The rate is a
 function of the step alone, so a resumed run continues on the same curve.
 
+``precision="bf16"`` (``--precision bf16``) trains in bfloat16 mixed precision
+(:mod:`visuotactile.models.precision`): on a CPU with AVX512-BF16 or AMX it is about twice
+as fast, and on the geometric shapes it learns the same network as float32 (width 0.5,
+1000 steps: holdout-mesh Jaccard 0.9347 against 0.9349, every evaluation within 0.0004).
+The loss, the scores, the weights and the optimizer stay float32.
+
 Files, for ``--out DIR/NAME.pt``:
 
 - ``DIR/NAME.pt``: the best weights (a checkpoint of :mod:`visuotactile.models.checkpoint`);
@@ -62,6 +68,7 @@ from .errors import InputError
 from .models import ARCHITECTURES, DEFAULT_ARCH, build_model, in_channels
 from .models.checkpoint import GRID_CONVENTION, load_checkpoint, save_checkpoint
 from .models.inputs import check_input_spec
+from .models.precision import autocast, check_precision, memory_format
 
 __all__ = ["train", "run_cli", "TrainResult", "SPLITS", "LOG_COLUMNS", "run_paths"]
 
@@ -200,11 +207,14 @@ def _allreduce(values: torch.Tensor, world: int) -> torch.Tensor:
 
 
 @torch.no_grad()
-def _evaluate(net, loader, device, world: int) -> dict:
+def _evaluate(net, loader, device, world: int, precision: str = "fp32") -> dict:
     net.eval()
     sums = torch.zeros(3, dtype=torch.float64, device=device)
+    fmt = memory_format(precision, device)
     for x, y in loader:
-        bce, jac = _batch_scores(net(x.to(device)), y.to(device))
+        with autocast(precision, device):
+            logits = net(x.to(device).contiguous(memory_format=fmt))
+        bce, jac = _batch_scores(logits.float(), y.to(device))
         sums += torch.stack([bce.sum(), jac.sum(), torch.tensor(float(len(bce)), device=device,
                                                               dtype=torch.float64)])
     net.train()
@@ -301,7 +311,7 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
           eval_batches: int = DEFAULT_EVAL_BATCHES, touch_augment: bool = False,
           mirror_augment: bool = False, seed: int = 0,
           device=None, threads: int | None = None, workers: int | None = None,
-          progress: bool | None = None, log=None) -> TrainResult:
+          precision: str = "fp32", progress: bool | None = None, log=None) -> TrainResult:
     """Train a completion network, resuming an interrupted run of the same configuration.
 
     Parameters
@@ -351,6 +361,10 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
     workers : int, optional
         DataLoader worker processes (default 0 on CPU, where they would take cores from the
         network, and 2 on CUDA).
+    precision : {"fp32", "bf16"}
+        ``"bf16"``: bfloat16 mixed precision (:mod:`visuotactile.models.precision`), about
+        twice as fast on a CPU with AVX512-BF16 or AMX; weights, optimizer and loss stay
+        float32. Refused on a device without fast bfloat16.
     progress : bool, optional
         Show a progress bar (default: when stderr is a terminal).
     log : callable, optional
@@ -382,6 +396,7 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
     if batch_size % world:
         raise InputError(f"batch size {batch_size} does not split evenly over {world} processes")
     dev = _pick_device(device, local_rank)
+    check_precision(precision, dev)
     own_group = world > 1 and not dist.is_initialized()
     if own_group:
         dist.init_process_group("nccl" if dev.type == "cuda" else "gloo")
@@ -403,7 +418,8 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
     try:
         return _train(data, Path(out), inputs, channels, arch, dict(hparams or {}), steps,
                       batch_size, lr, schedule, eval_every, eval_batches, touch_augment,
-                      mirror_augment, seed, dev, workers, progress, log, rank, world)
+                      mirror_augment, seed, dev, workers, precision, progress, log, rank,
+                      world)
     finally:
         if own_group:
             dist.destroy_process_group()
@@ -417,8 +433,8 @@ def _lr_at(step: int, steps: int, lr: float, schedule: str) -> float:
 
 
 def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, schedule,
-           eval_every, eval_batches, touch_augment, mirror_augment, seed, dev, workers, progress,
-           log, rank, world):
+           eval_every, eval_batches, touch_augment, mirror_augment, seed, dev, workers, precision,
+           progress, log, rank, world):
     out_path, last_path, log_path = run_paths(out)
     sets = _open_splits(data, inputs, channels, touch_augment, seed, mirror_augment)
     holdout = next((s for s in ("holdout_mesh", "holdout_view") if s in sets), "train")
@@ -427,7 +443,8 @@ def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, sc
     torch.manual_seed(seed)
     net = build_model(arch, in_channels(channels), **hparams)
     net.set_input_spec(inputs, channels)
-    net.to(dev)
+    fmt = memory_format(precision, dev)
+    net.to(dev, memory_format=fmt)
     opt = torch.optim.Adam(net.parameters(), lr=lr, betas=(0.9, 0.999), eps=1e-8)
     # what a resumed run must share with the one it continues (--steps may grow)
     config = {"arch": arch, "hparams": net.hparams, "inputs": inputs, "channels": channels,
@@ -437,6 +454,8 @@ def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, sc
         config["schedule"] = schedule
     if mirror_augment:          # likewise
         config["mirror_augment"] = True
+    if precision != "fp32":     # likewise
+        config["precision"] = precision
 
     # ---- resume: rank 0 reads the file and hands it to the others, who may not see it
     state = None
@@ -519,13 +538,16 @@ def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, sc
     net.train()
     try:
         for step, (x, y) in enumerate(train_loader, start=start + 1):
-            x, y = x.to(dev, non_blocking=pin), y.to(dev, non_blocking=pin)
+            x = x.to(dev, non_blocking=pin).contiguous(memory_format=fmt)
+            y = y.to(dev, non_blocking=pin)
             if step == start + 1 and x.shape[1] != net.in_channels:
                 raise InputError(f"the dataset gives {x.shape[1]} input channel(s); "
                                  f"channels={channels!r} needs {net.in_channels}")
             for group in opt.param_groups:
                 group["lr"] = _lr_at(step, steps, lr, schedule)
-            logits = model(x)
+            with autocast(precision, dev):
+                logits = model(x)
+            logits = logits.float()  # the loss and the scores in float32 whatever the precision
             loss = F.binary_cross_entropy_with_logits(logits, y)
             opt.zero_grad(set_to_none=True)
             loss.backward()
@@ -545,7 +567,7 @@ def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, sc
                 run_sums.zero_()
                 metrics = {"train_batches": {"loss": l_sum / n, "jaccard": j_sum / n}}
                 for split, loader in eval_loaders.items():
-                    metrics[split] = _evaluate(net, loader, dev, world)
+                    metrics[split] = _evaluate(net, loader, dev, world, precision)
                 improved = metrics[holdout]["jaccard"] > best["jaccard"]
                 if improved:
                     best = {"step": step, "jaccard": metrics[holdout]["jaccard"],
@@ -581,7 +603,8 @@ def run_cli(args) -> int:
                    eval_every=args.eval_every,
                    touch_augment=getattr(args, "touch_augment", False),
                    mirror_augment=getattr(args, "mirror_augment", False), seed=args.seed,
-                   device=args.device, threads=args.threads)
+                   device=args.device, threads=args.threads,
+                   precision=getattr(args, "precision", "fp32"))
     if _distributed_env()[0] == 0:
         m = result.best_metrics
         score = ", ".join(f"{s} {v['jaccard']:.3f}" for s, v in m.items() if s != "train_batches")

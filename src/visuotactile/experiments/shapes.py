@@ -39,8 +39,8 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
                           lr: float = 1e-3, schedule: str = "cosine", arch=None, width=1.0,
                           single_width=0.5, channels: str = "merged", seed: int = 0,
                           symmetric: bool = True,
-                          workers: int = 2, threads=None, modes=MODES,
-                          progress=None) -> dict:
+                          workers: int = 2, threads=None, precision: str = "fp32",
+                          modes=MODES, progress=None) -> dict:
     """Build the shapes set, train one network per input mode, score every split.
 
     Parameters
@@ -76,6 +76,9 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
         Dataset build processes.
     threads : int, optional
         Torch threads for training.
+    precision : {"fp32", "bf16"}
+        Training arithmetic (:mod:`visuotactile.models.precision`); the splits are scored
+        in float32 either way.
     modes : sequence of str
         Input modes to train and score (default all three, one after the other). Separate
         processes may train one mode each into the same ``out``; a last run with every mode
@@ -119,7 +122,8 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
         train(data, ckpt, inputs=mode, channels=channels, arch=arch,
               hparams=None if w is None else {"width": w},
               steps=steps if fused else single_steps, lr=lr, schedule=schedule,
-              touch_augment=(mode != "depth"), seed=seed, threads=threads, progress=progress)
+              touch_augment=(mode != "depth"), seed=seed, threads=threads,
+              precision=precision, progress=progress)
         results[mode] = split_scores(ckpt, data)
         if symmetric:
             mirrored[mode] = split_scores(ckpt, data, symmetric=True)
@@ -129,6 +133,7 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
                          "single_steps": single_steps, "lr": lr, "schedule": schedule,
                          "arch": arch or "vtnet", "width": width,
                          "single_width": single_width, "channels": channels, "seed": seed,
+                         "precision": precision,
                          "data": str(data), "wall_s": time.perf_counter() - t0,
                          "train_wall_s": timing},  # training only, from the logs
               "results": results, "paper": PAPER}
@@ -177,7 +182,9 @@ def shapes_markdown(result: dict) -> str:
                  f"{c.get('single_steps', c['steps'])} for one modality, lr {c['lr']} "
                  f"({c.get('schedule', 'constant')}), "
                  + _LAYOUT_NOTES.get(c.get("channels", "merged"), f"{c['channels']} input")
-                 + f", seed {c['seed']}")
+                 + f", seed {c['seed']}"
+                 + (", trained in bfloat16 mixed precision" if c.get("precision") == "bf16"
+                    else ""))
     return "\n".join(lines) + "\n"
 
 
@@ -196,7 +203,7 @@ def run_cli(args) -> int:
                               single_width=args.single_width, channels=args.channels,
                               seed=args.seed,
                               workers=args.workers, threads=args.threads,
-                              modes=args.modes or MODES)
+                              precision=args.precision, modes=args.modes or MODES)
     print(shapes_markdown(r))
     print(json.dumps(r["config"]))
     return 0
