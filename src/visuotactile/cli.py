@@ -110,6 +110,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--symmetric", action="store_true",
                    help="network methods: average the network over the grid's 8 mirror images "
                         "(more accurate, about 2x the network's time)")
+    p.add_argument("--precision", choices=["fp32", "bf16"], default="fp32",
+                   help="network methods: run the network in bfloat16, about 3x faster on "
+                        "CPUs with AVX512-BF16 or AMX")
     p.add_argument("--out", required=True, help="output MESH (.ply, .obj, .stl)")
     p.add_argument("--report", default=None, help="write a JSON report with timings")
     p.set_defaults(func=_dispatch("completion.command"))

@@ -1,11 +1,13 @@
 """The CNN methods with stand-in networks: inputs, surfaces, model resolution and caching."""
 import numpy as np
 import pytest
+import torch
 
 from conftest import DilateBehind
 from visuotactile import metrics
 from visuotactile.completion import cnn, complete
 from visuotactile.errors import InputError
+from visuotactile.models.precision import bf16_supported
 
 
 def test_cnn_feeds_depth_and_touch_merged(sphere_view):
@@ -63,6 +65,26 @@ def test_symmetric_runs_the_network_once_on_the_eight_mirror_images(sphere_view)
     # same completion either way
     once = complete(v.depth, v.tactile, method="cnn", model=DilateBehind())
     np.testing.assert_allclose(c.probabilities, once.probabilities, atol=1e-6)
+
+
+@pytest.mark.skipif(not bf16_supported(torch.device("cpu")),
+                    reason="this CPU has no AVX512-BF16/AMX")
+def test_bf16_completion_matches_float32_with_the_shipped_network(sphere_view):
+    v = sphere_view
+    fp32 = complete(v.depth, v.tactile, method="cnn")
+    bf16 = complete(v.depth, v.tactile, method="cnn", precision="bf16")
+    assert np.abs(bf16.probabilities - fp32.probabilities).max() < 0.02
+    assert (bf16.occupancy != fp32.occupancy).sum() <= 10          # of 64,000 voxels
+    both = complete(v.depth, v.tactile, method="cnn", precision="bf16", symmetric=True)
+    assert (both.occupancy != fp32.occupancy).mean() < 0.01
+
+
+def test_bf16_is_refused_for_a_network_that_runs_in_float32_only(sphere_view):
+    v = sphere_view
+    with pytest.raises(InputError, match="runs in float32 only"):
+        complete(v.depth, v.tactile, method="cnn", model=DilateBehind(), precision="bf16")
+    with pytest.raises(InputError, match="unknown precision 'half'"):
+        complete(v.depth, v.tactile, method="cnn", precision="half")
 
 
 def test_depth_cnn_never_sees_the_touches(sphere_view):

@@ -89,12 +89,14 @@ def _bad_inputs(tmp_path, sphere_view):
                                  "--model"),
         "mirrors for a baseline": (["--depth", d / "ok.npy", "--method", "gpis", "--symmetric"],
                                    "--symmetric applies to the network methods"),
+        "bf16 for a baseline": (["--depth", d / "ok.npy", "--method", "partial", "--precision",
+                                 "bf16"], "--precision applies to the network methods"),
     }
 
 
 @pytest.mark.parametrize("case", ["empty", "all-nan", "one point", "millimetres", "touch outside",
                                   "unreadable", "missing", "bad method", "model for a baseline",
-                                  "mirrors for a baseline"])
+                                  "mirrors for a baseline", "bf16 for a baseline"])
 def test_bad_input_is_one_line_exit_2_and_no_file(tmp_path, sphere_view, capsys, case):
     argv, fragment = _bad_inputs(tmp_path, sphere_view)[case]
     out, rep = tmp_path / "out" / "mesh.ply", tmp_path / "out" / "report.json"

@@ -13,6 +13,7 @@ process.
 """
 from __future__ import annotations
 
+import inspect
 from functools import lru_cache
 from pathlib import Path
 
@@ -80,7 +81,7 @@ def network_input(model, depth_occ: np.ndarray, tactile_occ: np.ndarray,
 
 
 def _run(depth, tactile, grid, sw, model, surface, surface_options, use_touch: bool,
-         symmetric: bool):
+         symmetric: bool, precision: str):
     warnings = []
     with sw("voxelize"):
         depth_occ = grid.voxelize(depth)
@@ -95,10 +96,18 @@ def _run(depth, tactile, grid, sw, model, surface, surface_options, use_touch: b
     with sw("network"):
         offsets = grid.point_offsets(depth) if channels == "offsets" else None
         x = network_input(net, depth_occ, tactile_occ, offsets)
+        predict = net.predict_proba
+        if precision != "fp32":
+            if "precision" not in inspect.signature(net.predict_proba).parameters:
+                raise InputError(f"precision {precision!r} needs a CompletionNet; this "
+                                 f"{type(net).__name__} runs in float32 only")
+
+            def predict(a):
+                return net.predict_proba(a, precision=precision)
         if symmetric:
-            prob = average_over_symmetries(net.predict_proba, x, channels)
+            prob = average_over_symmetries(predict, x, channels)
         else:
-            prob = np.asarray(net.predict_proba(x), dtype=np.float32)
+            prob = np.asarray(predict(x), dtype=np.float32)
     if prob.shape != (1,) + grid.shape:
         raise InputError(f"the network returned probabilities of shape {prob.shape}; expected "
                          f"(1, {grid.dim}, {grid.dim}, {grid.dim})")
@@ -115,7 +124,8 @@ def _run(depth, tactile, grid, sw, model, surface, surface_options, use_touch: b
 
 @register("cnn")
 def complete_cnn(depth, tactile, grid, sw, *, model=None, surface: str = "carved",
-                 surface_options: dict | None = None, symmetric: bool = False) -> Completion:
+                 surface_options: dict | None = None, symmetric: bool = False,
+                 precision: str = "fp32") -> Completion:
     """The paper's method: a 3D CNN on the merged depth and touch occupancy.
 
     Parameters
@@ -139,22 +149,27 @@ def complete_cnn(depth, tactile, grid, sw, *, model=None, surface: str = "carved
         instead of 52 ms on two quiet cores (``benchmarks/bench_completion.py --symmetric``).
         Off by default, so the published tables (one forward pass, as the paper) are what
         the default reproduces.
+    precision : {"fp32", "bf16"}
+        Run the network in bfloat16 (:mod:`visuotactile.models.precision`): about 3x
+        faster on a CPU with AVX512-BF16 or AMX, for a few voxels' difference in 64,000;
+        refused where the hardware lacks it.
 
     Returns
     -------
     Completion
     """
     return _run(depth, tactile, grid, sw, model, surface, surface_options, use_touch=True,
-                symmetric=symmetric)
+                symmetric=symmetric, precision=precision)
 
 
 @register("depth-cnn")
 def complete_depth_cnn(depth, tactile, grid, sw, *, model=None, surface: str = "carved",
-                       surface_options: dict | None = None, symmetric: bool = False) -> Completion:
+                       surface_options: dict | None = None, symmetric: bool = False,
+                       precision: str = "fp32") -> Completion:
     """Varley et al. 2017: the CNN on depth alone; touches are ignored.
 
     Parameters are those of :func:`complete_cnn`; the default network is the shipped
     depth-only one (``"depth-cnn"``).
     """
     return _run(depth, tactile, grid, sw, model, surface, surface_options, use_touch=False,
-                symmetric=symmetric)
+                symmetric=symmetric, precision=precision)

@@ -31,6 +31,7 @@ def report(result, args) -> dict:
         "tactile": None if args.tactile is None else str(args.tactile),
         "model": args.model,
         "symmetric": bool(getattr(args, "symmetric", False)),
+        "precision": getattr(args, "precision", "fp32"),
         "out": str(args.out),
         "grid": None if result.grid is None else result.grid.to_dict(),
         "mesh": {"vertices": int(len(mesh.vertices)), "faces": int(len(mesh.faces)),
@@ -55,7 +56,9 @@ def run_cli(args) -> int:
         raise InputError(f"--out {out}: unknown mesh extension {out.suffix!r}; expected one of "
                          f"{', '.join(io.MESH_FORMATS)}")
     symmetric = bool(getattr(args, "symmetric", False))
-    for flag, given in (("--model", args.model is not None), ("--symmetric", symmetric)):
+    precision = getattr(args, "precision", "fp32")
+    for flag, given in (("--model", args.model is not None), ("--symmetric", symmetric),
+                        ("--precision", precision != "fp32")):
         if given and args.method not in NETWORK_METHODS:
             raise InputError(f"{flag} applies to the network methods "
                              f"({', '.join(NETWORK_METHODS)}); method {args.method!r} takes none")
@@ -64,6 +67,8 @@ def run_cli(args) -> int:
     options = {} if args.model is None else {"model": args.model}
     if symmetric:
         options["symmetric"] = True
+    if precision != "fp32":
+        options["precision"] = precision
     result = complete(depth, tactile, method=args.method, **options)
     for warning in result.warnings:
         print(f"visuotactile complete: warning: {warning}", file=sys.stderr)

@@ -15,6 +15,7 @@ from torch import nn
 from ..errors import InputError
 from ..grid import GRID_DIM
 from .inputs import check_input_spec, in_channels, layout_of
+from .precision import autocast, check_precision
 
 __all__ = ["CompletionNet"]
 
@@ -82,7 +83,8 @@ class CompletionNet(nn.Module):
         return sum(p.numel() for p in self.parameters() if p.requires_grad)
 
     @torch.no_grad()
-    def predict_proba(self, x: np.ndarray, batch_size: int = 32) -> np.ndarray:
+    def predict_proba(self, x: np.ndarray, batch_size: int = 32,
+                      precision: str = "fp32") -> np.ndarray:
         """Occupancy probabilities of a batch of inputs.
 
         Parameters
@@ -91,6 +93,9 @@ class CompletionNet(nn.Module):
             Inputs made by :func:`~visuotactile.models.inputs.make_input` (stacked).
         batch_size : int
             Grids per forward pass, to bound memory.
+        precision : {"fp32", "bf16"}
+            ``"bf16"`` runs the network in bfloat16 (:mod:`.precision`): about 3x faster
+            on a CPU with AVX512-BF16 or AMX, its 0.5 decisions nearly all the same.
 
         Returns
         -------
@@ -102,12 +107,16 @@ class CompletionNet(nn.Module):
         if arr.ndim != 5 or arr.shape[1:] != want:
             raise InputError(f"network input must have shape (B, {', '.join(map(str, want))}); "
                              f"got {arr.shape}")
+        device = next(self.parameters()).device
+        check_precision(precision, device)
         was_training = self.training
         self.eval()
-        device = next(self.parameters()).device
         try:
-            out = [torch.sigmoid(self(torch.from_numpy(arr[i:i + batch_size]).to(device))).cpu()
-                   for i in range(0, len(arr), batch_size)]
+            out = []
+            for i in range(0, len(arr), batch_size):
+                with autocast(precision, device):
+                    logits = self(torch.from_numpy(arr[i:i + batch_size]).to(device))
+                out.append(torch.sigmoid(logits.float()).cpu())
         finally:
             self.train(was_training)
         if not out:
