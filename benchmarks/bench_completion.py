@@ -12,9 +12,12 @@ CNN methods run a freshly initialised network of the default architecture, which
 same time as a trained one.
 
 With ``--symmetric`` the CNN methods are also timed averaged over the grid's eight mirror
-images (``complete(..., symmetric=True)``, rows ``cnn+mirrors``), which has no target.
+images (``complete(..., symmetric=True)``, rows ``cnn+mirrors``), which has no target. With
+``--bf16`` they are timed again with the network in bfloat16 (``precision="bf16"``, rows
+``cnn@bf16``), where the CPU has AVX512-BF16 or AMX.
 
-Run: ``python benchmarks/bench_completion.py [--threads 2] [--repeats 7] [--symmetric] [--out FILE.json]``
+Run: ``python benchmarks/bench_completion.py [--threads 2] [--repeats 7] [--symmetric] [--bf16]
+[--out FILE.json]``
 """
 from __future__ import annotations
 
@@ -97,6 +100,8 @@ def main(argv=None) -> int:
     ap.add_argument("--threads", type=int, default=2, help="torch threads (the target is 2 cores)")
     ap.add_argument("--symmetric", action="store_true",
                     help="also time the CNN methods averaged over the 8 mirror images")
+    ap.add_argument("--bf16", action="store_true",
+                    help="also time the CNN methods with the network in bfloat16")
     ap.add_argument("--out", type=Path, default=None, help="write the results as JSON")
     args = ap.parse_args(argv)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
@@ -112,10 +117,20 @@ def main(argv=None) -> int:
     print(f"view: {args.mesh.stem if args.mesh.is_file() else 'capsule'}, {len(depth)} depth points, "
           f"{len(touches)} touches, {args.threads} torch threads")
     results = {}
-    runs = [(m, False) for m in methods]
+    nets = [m for m in methods if m in ("cnn", "depth-cnn")]
+    runs = [(m, False, "fp32") for m in methods]
     if args.symmetric:
-        runs += [(m, True) for m in methods if m in ("cnn", "depth-cnn")]
-    for method, symmetric in runs:
+        runs += [(m, True, "fp32") for m in nets]
+    if args.bf16 and nets:
+        import torch
+
+        from visuotactile.models.precision import bf16_supported
+
+        if not bf16_supported(torch.device("cpu")):
+            print("bench_completion: --bf16: this CPU has no AVX512-BF16/AMX", file=sys.stderr)
+            return 2
+        runs += [(m, sym, "bf16") for sym in (False, True)[:1 + args.symmetric] for m in nets]
+    for method, symmetric, precision in runs:
         options, note = {}, ""
         if method in ("cnn", "depth-cnn"):
             from visuotactile.errors import InputError
@@ -127,12 +142,14 @@ def main(argv=None) -> int:
                 return 2
         if symmetric:
             options["symmetric"] = True
+        if precision != "fp32":
+            options["precision"] = precision
         repeats = args.gpis_repeats if method == "gpis" else args.repeats
         r = time_method(method, depth, touches, repeats, **options)
         r["network"] = note or None
-        row = method + ("+mirrors" if symmetric else "")
+        row = method + ("+mirrors" if symmetric else "") + ("" if precision == "fp32" else "@bf16")
         results[row] = r
-        target = None if symmetric else TARGETS.get(method)
+        target = None if symmetric or precision != "fp32" else TARGETS.get(method)
         verdict = "" if target is None else (" (target %.0f ms: %s)" % (
             target * 1e3, "met" if r["median_s"] <= target else "MISSED"))
         stages = ", ".join(f"{k} {v * 1e3:.1f}" for k, v in r["stages_s"].items()
