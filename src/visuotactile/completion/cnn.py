@@ -150,9 +150,10 @@ def complete_cnn(depth, tactile, grid, sw, *, model=None, surface: str = "carved
         Off by default, so the published tables (one forward pass, as the paper) are what
         the default reproduces.
     precision : {"fp32", "bf16"}
-        Run the network in bfloat16 (:mod:`visuotactile.models.precision`): about 3x
-        faster on a CPU with AVX512-BF16 or AMX, for a few voxels' difference in 64,000;
-        refused where the hardware lacks it.
+        Run the network in bfloat16 (:mod:`visuotactile.models.precision`): on a CPU with
+        AVX512-BF16 or AMX the network takes 6 ms instead of 26 and the whole completion
+        39 ms instead of 58 (``benchmarks/bench_completion.py --bf16``), for a few voxels'
+        difference in 64,000; refused where the hardware lacks it.
 
     Returns
     -------

@@ -94,8 +94,8 @@ class CompletionNet(nn.Module):
         batch_size : int
             Grids per forward pass, to bound memory.
         precision : {"fp32", "bf16"}
-            ``"bf16"`` runs the network in bfloat16 (:mod:`.precision`): about 3x faster
-            on a CPU with AVX512-BF16 or AMX, its 0.5 decisions nearly all the same.
+            ``"bf16"`` runs the network in bfloat16 (:mod:`.precision`): several times
+            faster on a CPU with AVX512-BF16 or AMX, its 0.5 decisions nearly all the same.
 
         Returns
         -------

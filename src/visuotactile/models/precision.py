@@ -9,9 +9,12 @@ AMD Zen 4 and later) oneDNN's bfloat16 3D convolutions are several times faster 
 float32 ones; there the activations are also kept channels-last
 (``torch.channels_last_3d``), the layout those kernels read without reordering.
 
-Measured on this project's 2-core machine (``benchmarks/bench_models.py``): ``vtnet`` at
-width 1 trains at about 2x the float32 rate and runs one grid's forward pass about 3x
-faster. Checkpoints hold float32 weights whichever precision trained them.
+Measured on this project's 2-core machine (a Xeon with AMX; ``benchmarks/bench_models.py``,
+``docs/results/bench_models.txt``): ``vtnet`` at width 1 trains at 107 grids a second
+instead of 46 and runs one grid's forward pass in 4.9 ms instead of 26; at width 2, 37
+instead of 12. On the geometric shapes a width-0.5 network trained for 1000 steps in either
+precision scored the same holdout-mesh Jaccard to 0.0004 at every evaluation. Checkpoints
+hold float32 weights whichever precision trained them.
 
 Examples
 --------
@@ -78,8 +81,8 @@ def autocast(precision: str, device: torch.device):
 def memory_format(precision: str, device: torch.device) -> torch.memory_format:
     """The activation layout to run in: channels-last for bfloat16 on a CPU (module docstring).
 
-    Measured: 10 % off ``vtnet``'s bfloat16 training step on 2 cores; no gain in float32,
-    whose oneDNN kernels reorder either layout alike.
+    Measured: 10 % off ``vtnet``'s bfloat16 training step on 2 cores (0.38 s against
+    0.42 s for a batch of 32 at width 1). Float32 keeps the default layout it was timed in.
     """
     if precision == "bf16" and device.type == "cpu":
         return torch.channels_last_3d
