@@ -13,8 +13,9 @@ Measured on this project's 2-core machine (a Xeon with AMX; ``benchmarks/bench_m
 ``docs/results/bench_models.txt``): ``vtnet`` at width 1 trains at 107 grids a second
 instead of 46 and runs one grid's forward pass in 4.9 ms instead of 26; at width 2, 37
 instead of 12. On the geometric shapes a width-0.5 network trained for 1000 steps in either
-precision scored the same holdout-mesh Jaccard to 0.0004 at every evaluation. Checkpoints
-hold float32 weights whichever precision trained them.
+precision scored the same holdout-mesh Jaccard to 0.0004 at every evaluation, and 0.9351
+both over all 1020 holdout-mesh views. Checkpoints hold float32 weights whichever precision
+trained them.
 
 Examples
 --------
