@@ -117,7 +117,9 @@ def main(argv=None) -> int:
     print(f"view: {args.mesh.stem if args.mesh.is_file() else 'capsule'}, {len(depth)} depth points, "
           f"{len(touches)} touches, {args.threads} torch threads")
     results = {}
-    nets = [m for m in methods if m in ("cnn", "depth-cnn")]
+    from visuotactile.completion.command import NETWORK_METHODS
+
+    nets = [m for m in methods if m in NETWORK_METHODS]
     runs = [(m, False, "fp32") for m in methods]
     if args.symmetric:
         runs += [(m, True, "fp32") for m in nets]

@@ -14,7 +14,7 @@ process.
 from __future__ import annotations
 
 import inspect
-from functools import lru_cache
+from functools import lru_cache, partial
 from pathlib import Path
 
 import numpy as np
@@ -101,9 +101,7 @@ def _run(depth, tactile, grid, sw, model, surface, surface_options, use_touch: b
             if "precision" not in inspect.signature(net.predict_proba).parameters:
                 raise InputError(f"precision {precision!r} needs a CompletionNet; this "
                                  f"{type(net).__name__} runs in float32 only")
-
-            def predict(a):
-                return net.predict_proba(a, precision=precision)
+            predict = partial(net.predict_proba, precision=precision)
         if symmetric:
             prob = average_over_symmetries(predict, x, channels)
         else:
