@@ -3,7 +3,7 @@ import pytest
 import trimesh
 
 from visuotactile.grid import VoxelGrid
-from visuotactile.voxelize import solid_occupancy
+from visuotactile.voxelize import solid_occupancy, surface_voxels, triangle_box_overlap
 
 
 def _analytic_ball_counts(grid, r):
@@ -28,6 +28,12 @@ def test_sphere_voxel_count_matches_analytic_volume():
     touched = solid_occupancy(sphere, g).sum()
     assert touched == pytest.approx(exact_touch, rel=0.02)
     assert touched > centres
+    # Exactly: the polyhedron lies between the balls of its inradius and its circumradius,
+    # so the voxels it intersects are bounded by theirs (measured: 19,544 in [19,544,
+    # 19,560]; the lattice voxeliser this replaced found 19,355).
+    inradius = np.abs(np.einsum("fd,fd->f", sphere.face_normals, sphere.triangles_center)).min()
+    lower = _analytic_ball_counts(g, inradius)[1]
+    assert lower <= touched <= exact_touch
 
 
 def test_closed_mesh_matches_exact_inside_test():
@@ -58,3 +64,44 @@ def test_thin_object_between_voxel_centres_is_kept():
     g = VoxelGrid(center=np.array([0.0, 0.0, 0.0013]), voxel_size=0.004)
     assert solid_occupancy(plate, g, mode="centers").sum() == 0
     assert solid_occupancy(plate, g).sum() >= 20 * 20
+
+
+def _overlap_by_linear_programme(tri, half):
+    """Oracle: is some convex combination of the vertices inside the cube [-half, half]^3?"""
+    from scipy.optimize import linprog
+
+    # variables: barycentric weights w >= 0 with sum 1; constraints -half <= w @ tri <= half
+    res = linprog(np.zeros(3), A_ub=np.vstack([tri.T, -tri.T]), b_ub=np.full(6, half),
+                  A_eq=np.ones((1, 3)), b_eq=[1.0], bounds=[(0, None)] * 3, method="highs")
+    return res.status == 0
+
+
+def test_triangle_box_overlap_matches_a_linear_programme():
+    rng = np.random.default_rng(0)
+    # small triangles scattered around the unit cube, so many just clip or just miss it
+    centres = rng.uniform(-1.0, 1.0, size=(400, 1, 3))
+    tris = centres + rng.normal(scale=0.4, size=(400, 3, 3))
+    ours = triangle_box_overlap(tris, np.zeros((400, 3)), half=0.5, margin=0.0)
+    oracle = np.array([_overlap_by_linear_programme(t, 0.5) for t in tris])
+    assert 100 < oracle.sum() < 300       # both answers are common
+    assert (ours == oracle).all()
+
+
+def test_a_face_that_clips_a_voxel_corner_marks_it():
+    # a big slanted triangle, the plane x + y + z = 5.02 (in voxels, on a 1 cm grid), which
+    # cuts a corner 0.02 voxels deep off voxel (5, 0, 0) and its like
+    g = VoxelGrid(center=np.zeros(3), voxel_size=0.01, dim=10, anchor=(0, 0, 0))
+    s = 5.02
+    tri = trimesh.Trimesh(np.array([[s, 0, 0], [0, s, 0], [0, 0, s]]) * 0.01, [[0, 1, 2]])
+    occ = surface_voxels(tri, g)
+    assert occ[5, 0, 0] and not occ[5, 0, 1] and occ[4, 0, 1]
+    # every voxel (i, j, k) with i + j + k <= 5.02 < i + j + k + 3 is crossed
+    i, j, k = np.indices(g.shape)
+    expected = (i + j + k <= 5.02) & (i + j + k + 3 > 5.02)
+    assert (occ == expected).all()
+
+
+def test_faces_on_voxel_borders_do_not_spill_into_neighbours():
+    g = VoxelGrid(center=np.zeros(3), voxel_size=0.01)
+    cube = solid_occupancy(trimesh.creation.box((0.1, 0.1, 0.1)), g)
+    assert cube.sum() == 1000

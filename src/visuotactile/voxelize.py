@@ -11,7 +11,9 @@ would.  libigl's fast (Barnes-Hut) version (Barill et al. 2018) evaluates it her
 
 A voxel is occupied when its centre is inside (winding number >= 1/2) or when the surface
 passes through it; the second part keeps thin objects (a fork, a plate) that fall between
-voxel centres.
+voxel centres.  "Passes through" is decided exactly, by a triangle-box overlap test
+(:func:`triangle_box_overlap`), so a voxel that a face clips by a sliver is occupied, as the
+paper's rule says, whatever the triangulation.
 
 Examples
 --------
@@ -30,7 +32,15 @@ import trimesh
 from .errors import InputError
 from .grid import VoxelGrid
 
-__all__ = ["solid_occupancy", "winding_number", "surface_voxels", "surface_points", "inside"]
+__all__ = ["TRUTH_VOXELISER", "solid_occupancy", "winding_number", "surface_voxels", "triangle_box_overlap",
+           "inside"]
+
+
+#: how the ground truth's surface voxels are found, recorded in every triplet file's build
+#: configuration: ``"exact"``, by triangle-box overlap (:func:`surface_voxels`). Files built
+#: before it lack the key and read as ``"lattice"`` (lattice points half a voxel apart),
+#: whose truth misses the voxels a face clips by a sliver.
+TRUTH_VOXELISER = "exact"
 
 
 def winding_number(mesh: trimesh.Trimesh, queries) -> np.ndarray:
@@ -65,62 +75,138 @@ def inside(mesh: trimesh.Trimesh, queries, threshold: float = 0.5) -> np.ndarray
     return np.abs(winding_number(mesh, queries)) >= threshold
 
 
-def _barycentric_lattice(k: int) -> np.ndarray:
-    """Barycentric weights of the triangular lattice with k segments per edge, (m, 3)."""
-    i, j = np.meshgrid(np.arange(k + 1), np.arange(k + 1), indexing="ij")
-    keep = i + j <= k
-    i, j = i[keep], j[keep]
-    return np.stack([k - i - j, i, j], axis=1) / float(k)
+def triangle_box_overlap(triangles, centres, half: float = 0.5,
+                         margin: float = 1e-9) -> np.ndarray:
+    """Whether triangles overlap axis-aligned cubes, pair by pair (exact).
 
-
-def surface_points(triangles: np.ndarray, spacing: float) -> np.ndarray:
-    """Deterministic points covering triangles, no two neighbours further apart than ``spacing``.
-
-    Each triangle gets a barycentric lattice fine enough for its longest edge; triangles are
-    grouped by lattice size so the work stays vectorised (scanned meshes have many small
-    triangles and few large ones).
+    The separating-axis test of Akenine-Moeller 2001 ("Fast 3D triangle-box overlap
+    testing", Journal of Graphics Tools 6(1)): a triangle and a box are disjoint exactly
+    when their projections are disjoint on one of 13 axes, the box's three face normals,
+    the triangle's normal and the nine cross products of a box axis with a triangle edge.
+    Written here because neither trimesh nor libigl exposes it vectorised.
 
     Parameters
     ----------
-    triangles : (F, 3, 3) float
-    spacing : float
+    triangles : (P, 3, 3) float
+        One triangle per pair.
+    centres : (P, 3) float
+        The cube of each pair, by its centre.
+    half : float
+        Half the cubes' side.
+    margin : float
+        Overlap thinner than this, in the units of ``half``, counts as none, so a face lying
+        exactly on the border of two cubes overlaps neither of them (it cuts no volume off
+        either) instead of both.
 
     Returns
     -------
-    (P, 3) float
+    (P,) bool
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> tri = np.array([[[0.9, 0.9, 0.0], [2.0, 0.9, 0.0], [0.9, 2.0, 0.0]]])
+    >>> triangle_box_overlap(tri, np.zeros((1, 3))).tolist()   # misses the unit cube's corner
+    [False]
+    >>> triangle_box_overlap(tri - 0.45, np.zeros((1, 3))).tolist()   # clips it
+    [True]
     """
-    tri = np.asarray(triangles, dtype=np.float64)
-    if len(tri) == 0:
-        return np.zeros((0, 3))
-    edges = np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max(axis=1)
-    k = np.maximum(1, np.ceil(edges / spacing)).astype(int)
-    out = []
-    for kk in np.unique(k):
-        w = _barycentric_lattice(int(kk))
-        out.append(np.einsum("mk,fkd->fmd", w, tri[k == kk]).reshape(-1, 3))
-    return np.vstack(out)
+    v = np.asarray(triangles, dtype=np.float64) - np.asarray(centres, dtype=np.float64)[:, None]
+    r_box = half - margin
+    # (P,) coordinates of each vertex: elementwise minima and maxima of three columns are
+    # several times faster than reductions over a short axis
+    (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = (v[:, k].T for k in range(3))
+
+    def disjoint(p0, p1, p2, r):
+        lo = np.minimum(np.minimum(p0, p1), p2)
+        hi = np.maximum(np.maximum(p0, p1), p2)
+        return (lo >= r) | (hi <= -r)
+
+    # the box's face normals: the triangle's bounding box against the cube
+    separated = (disjoint(x0, x1, x2, r_box) | disjoint(y0, y1, y2, r_box)
+                 | disjoint(z0, z1, z2, r_box))
+    e = [(x1 - x0, y1 - y0, z1 - z0), (x2 - x1, y2 - y1, z2 - z1), (x0 - x2, y0 - y2, z0 - z2)]
+    # the triangle's normal
+    nx = e[0][1] * e[1][2] - e[0][2] * e[1][1]
+    ny = e[0][2] * e[1][0] - e[0][0] * e[1][2]
+    nz = e[0][0] * e[1][1] - e[0][1] * e[1][0]
+    d = nx * x0 + ny * y0 + nz * z0
+    r = r_box * (np.abs(nx) + np.abs(ny) + np.abs(nz))
+    separated |= (np.abs(d) >= r) & (r > 0)
+    # box axis x edge: for axis x the projection of a vertex is (0, -ez, ey) . v, and so on;
+    # a zero axis (an edge along a box axis) separates nothing, hence the r > 0
+    for ex, ey, ez in e:
+        for ax in range(3):
+            if ax == 0:
+                p0, p1, p2 = (ez * y0 - ey * z0, ez * y1 - ey * z1, ez * y2 - ey * z2)
+                r = r_box * (np.abs(ey) + np.abs(ez))
+            elif ax == 1:
+                p0, p1, p2 = (ex * z0 - ez * x0, ex * z1 - ez * x1, ex * z2 - ez * x2)
+                r = r_box * (np.abs(ex) + np.abs(ez))
+            else:
+                p0, p1, p2 = (ey * x0 - ex * y0, ey * x1 - ex * y1, ey * x2 - ex * y2)
+                r = r_box * (np.abs(ex) + np.abs(ey))
+            separated |= disjoint(p0, p1, p2, r) & (r > 0)
+    return ~separated
 
 
-def surface_voxels(mesh: trimesh.Trimesh, grid: VoxelGrid) -> np.ndarray:
-    """Voxels the surface passes through.
+def surface_voxels(mesh: trimesh.Trimesh, grid: VoxelGrid, chunk: int = 1_000_000) -> np.ndarray:
+    """Voxels the surface passes through, exactly.
 
-    The surface is covered by lattice points at most half a voxel apart
-    (:func:`surface_points`), so every voxel a triangle crosses receives a point, up to
-    slivers at voxel corners; this is deterministic, unlike random surface sampling.
+    Each triangle is tested against every voxel of its bounding box with
+    :func:`triangle_box_overlap`, after a cheap cut that drops the voxels whose centre lies
+    further from the triangle's plane than the voxel's half diagonal.  An earlier version
+    covered the surface with lattice points half a voxel apart and marked the voxels they
+    fell in; that misses every voxel a face only clips by a sliver, about 135 of the 8,700
+    occupied voxels of a typical view of the geometric shapes, where large slanted faces
+    clip many voxel corners.  Which slivers it missed depended on the triangulation, not on
+    the shape, so the ground truth carried noise no completion could predict.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+    grid : VoxelGrid
+    chunk : int
+        Triangle-voxel pairs tested at a time (bounds the memory).
 
     Returns
     -------
     (dim, dim, dim) bool
     """
     occ = np.zeros(grid.shape, dtype=bool)
-    lo, hi = grid.bounds
-    # Only the triangles that touch the grid matter; clip first so huge meshes stay cheap.
-    tri = mesh.triangles
-    keep = np.all(tri.max(axis=1) >= lo, axis=1) & np.all(tri.min(axis=1) <= hi, axis=1)
-    if not keep.any():
+    # in voxel units: voxel (i, j, k) spans [i, i + 1) on each axis
+    tri = (np.asarray(mesh.triangles, dtype=np.float64) - grid.origin) / grid.voxel_size
+    lo = np.floor(tri.min(axis=1)).astype(np.int64)
+    hi = np.floor(tri.max(axis=1)).astype(np.int64)
+    keep = np.all(hi >= 0, axis=1) & np.all(lo < grid.dim, axis=1)
+    tri, lo, hi = tri[keep], np.clip(lo[keep], 0, grid.dim - 1), np.clip(hi[keep], 0, grid.dim - 1)
+    if len(tri) == 0:
         return occ
-    idx = grid.points_to_indices(surface_points(tri[keep], grid.voxel_size / 2.0))
-    occ[idx[:, 0], idx[:, 1], idx[:, 2]] = True
+    extent = hi - lo + 1
+    counts = extent.prod(axis=1)
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    norm = np.linalg.norm(normal, axis=1)
+    cum = np.cumsum(counts)
+    start = 0
+    while start < len(tri):
+        # the next run of triangles whose candidate pairs fit in one chunk (at least one)
+        stop = max(int(np.searchsorted(cum, cum[start] - counts[start] + chunk, side="right")),
+                   start + 1)
+        sel = np.arange(start, stop)
+        start = stop
+        owner = np.repeat(sel, counts[sel])
+        local = np.arange(len(owner)) - np.repeat(np.cumsum(counts[sel]) - counts[sel], counts[sel])
+        ex = extent[owner]
+        cell = lo[owner] + np.stack([local // (ex[:, 1] * ex[:, 2]),
+                                     (local // ex[:, 2]) % ex[:, 1],
+                                     local % ex[:, 2]], axis=1)
+        centre = cell + 0.5
+        dist = np.abs(np.einsum("pd,pd->p", centre - tri[owner, 0], normal[owner]))
+        near = dist <= (np.sqrt(3) / 2) * norm[owner] + 1e-12
+        cell, owner, centre = cell[near], owner[near], centre[near]
+        hit = triangle_box_overlap(tri[owner], centre)
+        c = cell[hit]
+        occ[c[:, 0], c[:, 1], c[:, 2]] = True
     return occ
 
 

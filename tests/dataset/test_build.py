@@ -266,3 +266,29 @@ def test_offsets_survive_a_merge_and_their_absence_is_reported(merge_sources, tm
     assert main(["dataset", "merge", str(a), str(b), "--out", str(old)]) == 0
     with h5py.File(old, "r") as f:
         assert "depth_offsets" not in f["views"]
+
+
+def test_truth_voxeliser_is_recorded_and_files_voxelised_differently_do_not_mix(
+        merge_sources, tmp_path, capsys):
+    import json
+
+    from visuotactile.dataset.format import open_dataset, read_config
+
+    a, b = merge_sources
+    with open_dataset(a) as f:
+        assert read_config(f)["truth"] == "exact"
+    old = Path(shutil.copy(b, tmp_path / "b_lattice.h5"))
+    with h5py.File(old, "a") as f:           # a file from before the exact voxeliser
+        config = json.loads(f.attrs["config"])
+        del config["truth"]
+        f.attrs["config"] = json.dumps(config)
+    with open_dataset(old) as f:
+        assert read_config(f)["truth"] == "lattice"
+    assert main(["dataset", "merge", str(a), str(old), "--out", str(tmp_path / "mixed.h5")]) == 2
+    assert "voxelised differently ['exact', 'lattice']" in capsys.readouterr().err
+    assert not (tmp_path / "mixed.h5").exists()
+    ab = tmp_path / "ab.h5"
+    assert main(["dataset", "merge", str(a), str(b), "--out", str(ab)]) == 0
+    with open_dataset(ab) as f:
+        merged = read_config(f)
+    assert merged["truth"] == "exact" and {c["truth"] for c in merged["sources"]} == {"exact"}

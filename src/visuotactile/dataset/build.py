@@ -32,6 +32,7 @@ from .. import __version__
 from ..errors import InputError
 from ..grid import ANCHOR, FILL_FRACTION, GRID_DIM, VoxelGrid, pack
 from ..io import atomic_write
+from ..voxelize import TRUTH_VOXELISER
 from .format import FORMAT_VERSION, SPLIT_CODES, pad_offsets, write_offsets
 
 log = logging.getLogger(__name__)
@@ -72,6 +73,7 @@ class BuildConfig:
     min_inside_fraction: float = MIN_INSIDE_FRACTION
     grid: dict = field(default_factory=lambda: {"dim": GRID_DIM, "anchor": list(ANCHOR),
                                                 "fill": FILL_FRACTION})
+    truth: str = TRUTH_VOXELISER
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), sort_keys=True)

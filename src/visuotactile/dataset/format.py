@@ -70,8 +70,21 @@ def open_dataset(path):
 
 
 def read_config(f) -> dict:
-    """The build configuration stored in an open triplet file."""
-    return json.loads(f.attrs["config"])
+    """The build configuration stored in an open triplet file.
+
+    A file built before the ground truth was voxelised exactly lacks the ``truth`` key;
+    it is filled in as ``"lattice"`` (:data:`visuotactile.voxelize.TRUTH_VOXELISER`), in the
+    configurations of a merged file's sources too, so comparing two configurations tells the
+    two truths apart.
+    """
+    config = json.loads(f.attrs["config"])
+    for c in config.get("sources", [config]):
+        if "source" in c:
+            c.setdefault("truth", "lattice")
+    if "sources" in config:
+        truths = {c.get("truth") for c in config["sources"]}
+        config.setdefault("truth", truths.pop() if len(truths) == 1 else "mixed")
+    return config
 
 
 def mesh_names_by_split(path) -> dict:

@@ -64,10 +64,15 @@ def merge_datasets(inputs, out) -> dict:
     if len(touches) != 1:
         raise InputError(f"inputs were built with different touch counts {sorted(touches)}; "
                          "merge files built with the same --touches")
+    truths = {c.get("truth") for c in configs}
+    if len(truths) != 1:
+        raise InputError(f"inputs were voxelised differently {sorted(truths)}; rebuild the "
+                         "older files so that every ground truth is voxelised the same way")
     names = np.concatenate(meshes["name"])
     if len(set(names.tolist())) != len(names):
         raise InputError("inputs share mesh names; merge files built from different meshes")
-    config = {"merged": [str(p) for p in inputs], "sources": configs, "touches": touches.pop()}
+    config = {"merged": [str(p) for p in inputs], "sources": configs, "touches": touches.pop(),
+              "truth": truths.pop()}
     tmp = out.with_name(f".{out.name}.tmp")
     with h5py.File(tmp, "w", track_order=True) as f:
         f.attrs["format_version"] = FORMAT_VERSION
