@@ -383,11 +383,13 @@ def build_dataset(specs, out, config: BuildConfig, workers: Optional[int] = None
         raise InputError(f"output must be an .h5 file; got {out}")
     if not specs:
         raise InputError("no meshes to build from")
+    names = [s.name for s in specs]
+    # checked before anything is written, so a bad value leaves no unfinished build behind
+    mesh_splits = assign_mesh_splits(names, config.holdout_meshes, config.seed)
     out.parent.mkdir(parents=True, exist_ok=True)
     parts = out.with_name(out.name + ".parts")
     parts.mkdir(exist_ok=True)
     cfg_path = parts / "config.json"
-    names = [s.name for s in specs]
     fingerprint = json.dumps({"config": json.loads(config.to_json()), "meshes": names,
                               "refs": [s.ref for s in specs]}, sort_keys=True)
     if cfg_path.exists() and cfg_path.read_text() != fingerprint:
@@ -395,7 +397,6 @@ def build_dataset(specs, out, config: BuildConfig, workers: Optional[int] = None
                          "mesh list; delete that folder or re-run the original command")
     cfg_path.write_text(fingerprint)
 
-    mesh_splits = assign_mesh_splits(names, config.holdout_meshes, config.seed)
     seeds = np.random.SeedSequence(config.seed).spawn(len(specs))
     todo = [i for i in range(len(specs)) if _load_part(parts, i) is None]
     if max_meshes is not None:
