@@ -23,6 +23,9 @@ Layout (format version 1)::
     /meshes/n_views        int32 [M]         views kept after the paper's filter
 
 The camera intrinsics are the same for every view and live in the root's ``camera`` attribute.
+The ``config`` attribute is the build's :class:`~visuotactile.dataset.build.BuildConfig`;
+its ``truth`` key names the rule that voxelised ``/views/truth`` (``"exact"``; read as
+``"lattice"`` in files built before the key existed, :func:`read_config`).
 """
 from __future__ import annotations
 
