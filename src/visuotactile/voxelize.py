@@ -32,8 +32,8 @@ import trimesh
 from .errors import InputError
 from .grid import VoxelGrid
 
-__all__ = ["TRUTH_VOXELISER", "solid_occupancy", "winding_number", "surface_voxels", "triangle_box_overlap",
-           "inside"]
+__all__ = ["TRUTH_VOXELISER", "solid_occupancy", "winding_number", "surface_voxels",
+           "triangle_box_overlap", "inside"]
 
 
 #: how the ground truth's surface voxels are found, recorded in every triplet file's build
@@ -94,7 +94,7 @@ def triangle_box_overlap(triangles, centres, half: float = 0.5,
     half : float
         Half the cubes' side.
     margin : float
-        Overlap thinner than this, in the units of ``half``, counts as none, so a face lying
+        Overlap thinner than this (in the units of the coordinates) counts as none, so a face lying
         exactly on the border of two cubes overlaps neither of them (it cuts no volume off
         either) instead of both.
 

@@ -169,7 +169,8 @@ def test_cli_refuses_bad_input(tmp_path, capsys):
 
 def test_a_bad_holdout_fraction_leaves_nothing_behind(mesh_dir, tmp_path, capsys):
     out = tmp_path / "a.h5"
-    args = ["dataset", "build", "--meshes", str(mesh_dir), "--views-per-mesh", "2", "--out", str(out)]
+    args = ["dataset", "build", "--meshes", str(mesh_dir), "--views-per-mesh", "2",
+            "--out", str(out)]
     assert main(args + ["--holdout-meshes", "1.0"]) == 2
     assert "--holdout-meshes must be in [0, 1)" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []     # no unfinished build to block the next run
