@@ -32,7 +32,7 @@ from .. import __version__
 from ..errors import InputError
 from ..grid import ANCHOR, FILL_FRACTION, GRID_DIM, VoxelGrid, pack
 from ..io import atomic_write
-from ..voxelize import TRUTH_VOXELISER
+from ..voxelize import TRUTH_VOXELISER, solid_occupancy
 from .format import FORMAT_VERSION, SPLIT_CODES, pad_offsets, write_offsets
 
 log = logging.getLogger(__name__)
@@ -185,7 +185,6 @@ def process_mesh(spec: MeshSpec, config: BuildConfig, mesh_split: int, mesh_seed
     from ..sensing.camera import Camera, object_pose, render_depth
     from ..sensing.noise import KinectNoise
     from ..sensing.touch import algorithm1
-    from ..voxelize import solid_occupancy
 
     timing = dict.fromkeys(STAGES, 0.0)
     t0 = time.perf_counter()

@@ -75,19 +75,18 @@ def open_dataset(path):
 def read_config(f) -> dict:
     """The build configuration stored in an open triplet file.
 
-    A file built before the ground truth was voxelised exactly lacks the ``truth`` key;
-    it is filled in as ``"lattice"`` (:data:`visuotactile.voxelize.TRUTH_VOXELISER`), in the
-    configurations of a merged file's sources too, so comparing two configurations tells the
-    two truths apart.
+    A configuration written before the ground truth was voxelised exactly lacks the
+    ``truth`` key; it is filled in as ``"lattice"``
+    (:data:`visuotactile.voxelize.TRUTH_VOXELISER`), in a merged file's sources too, so
+    comparing two configurations tells the truths apart.
     """
-    config = json.loads(f.attrs["config"])
-    for c in config.get("sources", [config]):
-        if "source" in c:
-            c.setdefault("truth", "lattice")
-    if "sources" in config:
-        truths = {c.get("truth") for c in config["sources"]}
-        config.setdefault("truth", truths.pop() if len(truths) == 1 else "mixed")
-    return config
+    def fill(config):
+        config.setdefault("truth", "lattice")
+        for source in config.get("sources", []):
+            fill(source)
+        return config
+
+    return fill(json.loads(f.attrs["config"]))
 
 
 def mesh_names_by_split(path) -> dict:
