@@ -7,7 +7,8 @@ grid at batch 1 and at batch 32 (no grad, eval mode), and training samples per s
 Adam step of voxel-wise cross-entropy on a batch of 32, median over repeats). Where the CPU
 has fast bfloat16 (AVX512-BF16 or AMX), ``vtnet`` is timed again in bfloat16 mixed precision
 (:mod:`visuotactile.models.precision`, ``train --precision bf16``), at width 1 and 2, beside
-its float32 rows of the same run.
+its float32 rows of the same run; so is ``vtnet`` with one residual refinement block per
+decoder level (``refine=1``, :class:`visuotactile.models.vtnet.VTNet`), the last column.
 
 ``varley2017`` at full width holds 430 M parameters (1.7 GB; with gradients and Adam's two
 moments about 7 GB): it is timed at full width where the machine's free memory allows, and
@@ -67,7 +68,7 @@ def _batch(n: int, channels: int, seed: int = 0):
 
 def bench_model(arch: str, channels: int, width: float, repeats: int = 5,
                 train_repeats: int = 3, train: bool = True, device="cpu",
-                precision: str = "fp32") -> dict:
+                precision: str = "fp32", hparams=None) -> dict:
     """Time one architecture.
 
     Parameters
@@ -84,6 +85,8 @@ def bench_model(arch: str, channels: int, width: float, repeats: int = 5,
     device : str
     precision : {"fp32", "bf16"}
         Arithmetic, as ``train --precision`` runs it (autocast, channels-last on a CPU).
+    hparams : dict, optional
+        More hyper-parameters of the architecture (``train --hparam``).
 
     Returns
     -------
@@ -94,9 +97,10 @@ def bench_model(arch: str, channels: int, width: float, repeats: int = 5,
     torch.manual_seed(0)
     dev = torch.device(device)
     fmt = memory_format(precision, dev)
-    net = build_model(arch, channels, width=width).to(dev, memory_format=fmt)
+    hparams = dict(hparams or {})
+    net = build_model(arch, channels, width=width, **hparams).to(dev, memory_format=fmt)
     row = {"arch": arch, "channels": channels, "width": width, "precision": precision,
-           "params": net.num_parameters()}
+           "hparams": hparams, "params": net.num_parameters()}
     x1, _ = _batch(1, channels)
     x32, y32 = _batch(32, channels)
     x1, x32 = (x.to(dev).contiguous(memory_format=fmt) for x in (x1, x32))
@@ -150,15 +154,17 @@ def main(argv=None) -> list:
     runs = [("vtnet", 1, 1.0, {}), ("vtnet", 2, 1.0, {}), ("vtnet", 4, 1.0, {}),
             ("vtnet", 4, 2.0, {}),
             ("varley2017", 1, vw, {"train_repeats": 1 if vw >= 0.5 else 3}),
-            ("varley2017", 2, vw, {"train": False})]
+            ("varley2017", 2, vw, {"train": False}),
+            ("vtnet", 4, 1.0, {"hparams": {"refine": 1}})]
     if bf16_supported(torch.device(args.device)):
         bf16 = {"precision": "bf16"}
-        runs += [("vtnet", 1, 1.0, bf16), ("vtnet", 4, 1.0, bf16), ("vtnet", 4, 2.0, bf16)]
+        runs += [("vtnet", 1, 1.0, bf16), ("vtnet", 4, 1.0, bf16), ("vtnet", 4, 2.0, bf16),
+                 ("vtnet", 4, 2.0, {**bf16, "hparams": {"refine": 1}})]
     print(f"# torch {torch.__version__}, {args.threads} threads, device {args.device}, "
           f"{os.cpu_count()} CPUs visible, load average {os.getloadavg()[0]:.1f}, "
           f"{avail / 1e9:.1f} GB available", flush=True)
     header = (f"{'arch':<11} {'ch':>2} {'width':>5} {'prec':>4} {'params':>12} {'GFLOP':>7} "
-              f"{'fwd b1 ms':>9} {'fwd b32 ms/grid':>15} {'train samples/s':>15}")
+              f"{'fwd b1 ms':>9} {'fwd b32 ms/grid':>15} {'train samples/s':>15} hparams")
     print(header)
     rows = []
     for arch, ch, width, kw in runs:
@@ -167,7 +173,8 @@ def main(argv=None) -> list:
         tr = "-" if r["train_samples_per_s"] is None else f"{r['train_samples_per_s']:.2f}"
         print(f"{arch:<11} {ch:>2} {width:>5.2f} {r['precision']:>4} {r['params']:>12,} "
               f"{r['gflop_per_grid']:>7.2f} "
-              f"{r['forward_ms_b1']:>9.1f} {r['forward_ms_per_grid_b32']:>15.1f} {tr:>15}",
+              f"{r['forward_ms_b1']:>9.1f} {r['forward_ms_per_grid_b32']:>15.1f} {tr:>15} "
+              + (" ".join(f"{k}={v}" for k, v in r["hparams"].items()) or "-"),
               flush=True)
     if args.json:
         with open(args.json, "w") as fh:

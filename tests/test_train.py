@@ -292,3 +292,22 @@ def test_cli_trains_from_a_triplet_file(tmp_path, capsys):
     assert cli_main(offsets + ["--data", str(data_o), "--out", str(tmp_path / "o.pt")]) == 0
     net = load_model(tmp_path / "o.pt")
     assert (net.channels, net.in_channels) == ("offsets", 4)
+
+
+def test_cli_hparam_reaches_the_architecture_and_bad_ones_are_refused(tmp_path, capsys):
+    pytest.importorskip("visuotactile.dataset.torch_dataset")
+    data = tmp_path / "d.h5"
+    write_triplet_file(data)
+    base = ["train", "--data", str(data), "--inputs", "depth", "--width", "0.25", "--steps", "2",
+            "--batch-size", "4", "--eval-every", "2", "--threads", "1"]
+    out = tmp_path / "refined.pt"
+    assert cli_main(base + ["--out", str(out), "--hparam", "refine=1", "--hparam", "heads=2"]) == 0
+    hp = load_model(out).hparams
+    assert (hp["refine"], hp["heads"], hp["width"]) == (1, 2, 0.25)
+    capsys.readouterr()
+    assert cli_main(base + ["--out", str(tmp_path / "x.pt"), "--hparam", "depth=3"]) == 2
+    assert "bad hyper-parameters" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        cli_main(base + ["--out", str(tmp_path / "x.pt"), "--hparam", "refine"])
+    assert exc.value.code == 2 and "expected KEY=VALUE" in capsys.readouterr().err
+    assert not (tmp_path / "x.pt").exists()

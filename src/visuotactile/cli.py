@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import sys
 
 from .errors import InputError
@@ -24,6 +25,18 @@ def _dispatch(module: str, func: str = "run_cli"):
         mod = importlib.import_module(f"visuotactile.{module}")
         return getattr(mod, func)(args)
     return run
+
+
+def _hparam(text: str) -> tuple[str, object]:
+    """``KEY=VALUE`` of ``--hparam``; the value is read as JSON (``1``, ``true``, ``0.5``)."""
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE (e.g. refine=1); got {text!r}")
+    try:
+        value = json.loads(value)
+    except json.JSONDecodeError:
+        pass  # a bare word stays a string
+    return key.strip(), value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -89,6 +102,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "channels, or the merged channel and the depth points' sub-voxel "
                         "offsets (needs a dataset built by this version)")
     p.add_argument("--width", type=float, default=None, help="width factor of the architecture")
+    p.add_argument("--hparam", type=_hparam, action="append", default=[], metavar="KEY=VALUE",
+                   help="another hyper-parameter of the architecture, e.g. refine=1 (repeatable)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default=None, help="torch device (default: cuda if present)")
     p.add_argument("--threads", type=int, default=None)
@@ -171,6 +186,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="width factor of the depth+tactile network")
     e.add_argument("--single-width", type=float, default=0.5,
                    help="width factor of the touch-only and depth-only networks")
+    e.add_argument("--hparam", type=_hparam, action="append", default=[], metavar="KEY=VALUE",
+                   help="another hyper-parameter of every network's architecture, e.g. "
+                        "refine=1 (repeatable)")
     e.add_argument("--channels", choices=["merged", "separate", "offsets"], default="merged",
                    help="input channel layout of every network (see 'train --channels')")
     e.add_argument("--seed", type=int, default=0)

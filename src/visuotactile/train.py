@@ -597,7 +597,9 @@ def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, sc
 
 def run_cli(args) -> int:
     """``visuotactile train`` (flags in :mod:`visuotactile.cli`)."""
-    hparams = {} if args.width is None else {"width": args.width}
+    hparams = dict(getattr(args, "hparam", None) or [])
+    if args.width is not None:
+        hparams["width"] = args.width
     result = train(args.data, args.out, inputs=args.inputs, channels=args.channels,
                    arch=args.arch, hparams=hparams, steps=args.steps, batch_size=args.batch_size,
                    lr=args.lr, schedule=getattr(args, "schedule", "constant"),

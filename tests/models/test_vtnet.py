@@ -94,3 +94,45 @@ def test_bad_hyper_parameters_are_refused():
     net = build_model("vtnet", 1, width=0.25)
     with pytest.raises(InputError, match="shape"):
         net.predict_proba(np.zeros((1, 2, 40, 40, 40), np.float32))
+
+
+def test_a_zeroed_refinement_block_adds_nothing_and_refine_zero_is_the_old_network():
+    torch.manual_seed(0)
+    plain = VTNet(4, width=0.25).eval()
+    refined = VTNet(4, width=0.25, refine=1).eval()
+    new = set(refined.state_dict()) - set(plain.state_dict())
+    assert new and all(k.startswith(("refine1.", "refine2.")) for k in new)
+    assert set(plain.state_dict()) <= set(refined.state_dict())
+    # one 3^3 convolution (no bias) and its batch norm at 10^3 (16 channels at width 0.25)
+    # and at 20^3 (8 channels, plus the 8 x 4 folded input channels)
+    extra = (16 * 16 * 27 + 2 * 16) + ((8 + 32) * 8 * 27 + 2 * 8)
+    assert refined.num_parameters() - plain.num_parameters() == extra
+    # the blocks are residual: with their convolutions zeroed they add exactly nothing
+    refined.load_state_dict(plain.state_dict(), strict=False)
+    with torch.no_grad():
+        for block in (*refined.refine1, *refined.refine2):
+            block[0].weight.zero_()
+        x = torch.rand(2, 4, 40, 40, 40)
+        torch.testing.assert_close(refined(x), plain(x))
+
+
+def test_refinement_widens_what_the_input_skip_reaches_by_one_cell():
+    x = torch.zeros(1, 1, 40, 40, 40)
+    x2 = x.clone()
+    x2[0, 0, 20, 20, 20] = 1
+    # voxel 20 lies in cell 10; a 3^3 convolution at 20^3 reaches the cells 9 to 11, two
+    # reach 8 to 12 (voxels 16 to 25)
+    for refine, (lo, hi) in ((0, (18, 23)), (1, (16, 25))):
+        torch.manual_seed(0)
+        net = VTNet(1, width=0.25, layers=0, refine=refine).eval()
+        with torch.no_grad():
+            net.stem[0].weight.zero_()
+            d = (net(x2) - net(x)).abs()[0].numpy()
+        changed = np.argwhere(d > 0)
+        assert changed.min() == lo and changed.max() == hi
+
+
+@pytest.mark.parametrize("refine", [-1, 1.5])
+def test_a_bad_refinement_count_is_refused(refine):
+    with pytest.raises(InputError, match="refine must be a whole number"):
+        VTNet(1, width=0.25, refine=refine)

@@ -37,7 +37,8 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
                           views_per_mesh: int = 20, steps: int = 6000,
                           single_steps: int = 2000,
                           lr: float = 1e-3, schedule: str = "cosine", arch=None, width=1.0,
-                          single_width=0.5, channels: str = "merged", seed: int = 0,
+                          single_width=0.5, hparams=None, channels: str = "merged",
+                          seed: int = 0,
                           symmetric: bool = True,
                           workers: int = 2, threads=None, precision: str = "fp32",
                           modes=MODES, progress=None) -> dict:
@@ -67,6 +68,9 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
     single_width : float, optional
         Width factor of the touch-only and depth-only networks, which are limited by what
         one modality tells, not by their size.
+    hparams : dict, optional
+        More hyper-parameters of every network's architecture, e.g. ``{"refine": 1}``
+        (:class:`visuotactile.models.vtnet.VTNet`).
     channels : {"merged", "separate", "offsets"}
         Input channel layout of every network (:mod:`visuotactile.models.inputs`).
     symmetric : bool
@@ -120,7 +124,7 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
         fused = mode == "depth+tactile"
         w = width if fused else single_width
         train(data, ckpt, inputs=mode, channels=channels, arch=arch,
-              hparams=None if w is None else {"width": w},
+              hparams={**(hparams or {}), **({} if w is None else {"width": w})},
               steps=steps if fused else single_steps, lr=lr, schedule=schedule,
               touch_augment=(mode != "depth"), seed=seed, threads=threads,
               precision=precision, progress=progress)
@@ -132,7 +136,8 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
                          "views_per_mesh": views_per_mesh, "steps": steps,
                          "single_steps": single_steps, "lr": lr, "schedule": schedule,
                          "arch": arch or "vtnet", "width": width,
-                         "single_width": single_width, "channels": channels, "seed": seed,
+                         "single_width": single_width, "hparams": dict(hparams or {}),
+                         "channels": channels, "seed": seed,
                          "precision": precision,
                          "data": str(data), "wall_s": time.perf_counter() - t0,
                          "train_wall_s": timing},  # training only, from the logs
@@ -178,6 +183,7 @@ def shapes_markdown(result: dict) -> str:
     lines.append(f"{c.get('variant', 'continuous')} set, {c['n_shapes']} shapes x "
                  f"{c['views_per_mesh']} views, {c['arch']} (width {width}"
                  + (f" for depth+tactile, {single} for one modality" if single != width else "")
+                 + "".join(f", {k} {v}" for k, v in c.get("hparams", {}).items())
                  + f"), {c['steps']} steps for depth+tactile, "
                  f"{c.get('single_steps', c['steps'])} for one modality, lr {c['lr']} "
                  f"({c.get('schedule', 'constant')}), "
@@ -200,7 +206,8 @@ def run_cli(args) -> int:
                               steps=args.steps, single_steps=args.single_steps,
                               lr=args.lr, schedule=args.schedule,
                               arch=args.arch, width=args.width,
-                              single_width=args.single_width, channels=args.channels,
+                              single_width=args.single_width,
+                              hparams=dict(args.hparam or []), channels=args.channels,
                               seed=args.seed,
                               workers=args.workers, threads=args.threads,
                               precision=args.precision, modes=args.modes or MODES)

@@ -27,6 +27,13 @@ change the whole completion: Watkins-Valls et al. 2019, Sec. I), and replaces th
   children were seen or touched. Through the stem alone that fact is blurred by every layer
   on the way, and the completions of the geometric shapes (Section IV) spent a sixth of
   their errors on voxels the depth image had observed;
+- optionally (``refine``) more residual 3^3 convolutions at 10^3 and 20^3 (He et al. 2016,
+  "Deep residual learning for image recognition"): without them the decoder has one
+  convolution per level, and what is left of the geometric shapes' errors is the position,
+  to a fraction of a voxel, of occluded slanted faces. One block at each level, on the
+  hypotheses set at width 0.5 (1000 steps, bf16, same seed): holdout-mesh Jaccard 0.941
+  against 0.938, cross-entropy 0.0196 against 0.0232; giving those layers each cell's
+  position as three more channels (CoordConv; Liu et al. 2018) did not help (0.938);
 - a learned per-voxel logit offset, started at the training data's mean occupancy, gives it
   what the original's per-voxel output layer had for free: the grid is centred on the
   object, so how likely a voxel is to be full depends on where it is.
@@ -106,6 +113,9 @@ class VTNet(CompletionNet):
     skip : bool
         Feed the full-resolution input to the last decoder layer and the output layer
         (module docstring). Networks saved before it existed have none.
+    refine : int
+        Extra residual 3^3 convolutions at each of the decoder's 10^3 and 20^3 levels
+        (default 0). Networks saved before it existed have none.
     """
 
     arch = "vtnet"
@@ -120,10 +130,10 @@ class VTNet(CompletionNet):
 
     #: values of hyper-parameters added after networks were shipped, for checkpoints that
     #: predate them (the networks were built without the feature)
-    added_hparams = {"prior": False, "skip": False}
+    added_hparams = {"prior": False, "skip": False, "refine": 0}
 
     def __init__(self, in_channels: int = 1, width: float = 1.0, layers: int = 2, heads: int = 4,
-                 prior: bool = True, skip: bool = True):
+                 prior: bool = True, skip: bool = True, refine: int = 0):
         super().__init__(in_channels)
         if not width > 0:
             raise InputError(f"width factor must be positive; got {width}")
@@ -131,8 +141,10 @@ class VTNet(CompletionNet):
         c3 = int(math.ceil(c3 / heads) * heads)  # attention needs heads | channels
         if layers < 0 or heads < 1:
             raise InputError(f"need layers >= 0 and heads >= 1; got layers={layers}, heads={heads}")
+        if refine < 0 or refine != int(refine):
+            raise InputError(f"refine must be a whole number >= 0; got {refine}")
         self.hparams = {"width": float(width), "layers": int(layers), "heads": int(heads),
-                        "prior": bool(prior), "skip": bool(skip)}
+                        "prior": bool(prior), "skip": bool(skip), "refine": int(refine)}
         cells = (GRID_DIM // 8) ** 3
 
         self.stem = _conv(in_channels, c1, kernel=4, stride=2)       # 40 -> 20
@@ -147,10 +159,12 @@ class VTNet(CompletionNet):
                         if layers else nn.Identity())
         self.up2 = _up(c3, c2)                                        # 5 -> 10
         self.dec2 = _conv(c2, c2)
+        self.refine2 = nn.ModuleList(_conv(c2, c2) for _ in range(int(refine)))
         self.up1 = _up(c2, c1)                                        # 10 -> 20
         fine = 8 * in_channels if skip else 0                         # input folded to 20^3
         self.skip = bool(skip)
         self.dec1 = _conv(c1 + fine, c1)
+        self.refine1 = nn.ModuleList(_conv(c1 + fine, c1) for _ in range(int(refine)))
         self.head = nn.Conv3d(c1 + fine, 8, 1)                        # 20 -> 40, 2^3 children
         # A per-voxel logit offset: the grid is centred on the object (REFERENCE.md section 2),
         # so where occupancy is likely depends on the voxel, which convolutions alone (shift
@@ -199,11 +213,12 @@ class VTNet(CompletionNet):
         tokens = h.flatten(2).transpose(1, 2) + self.position
         h = self.context(tokens).transpose(1, 2).reshape(b, c, *cells)
         h = self.dec2(self.up2(h) + s2)
+        for block in self.refine2:      # residual: each block adds a correction
+            h = h + block(h)
         h = self.up1(h) + s1
-        if self.skip:
-            fine = _fold(x)
-            h = torch.cat([self.dec1(torch.cat([h, fine], 1)), fine], 1)
-        else:
-            h = self.dec1(h)
-        out = _shuffle_up(self.head(h))
+        extra = [_fold(x)] if self.skip else []
+        h = self.dec1(torch.cat([h, *extra], 1))
+        for block in self.refine1:
+            h = h + block(torch.cat([h, *extra], 1))
+        out = _shuffle_up(self.head(torch.cat([h, *extra], 1)))
         return out if self.prior is None else out + self.prior
