@@ -33,7 +33,10 @@ change the whole completion: Watkins-Valls et al. 2019, Sec. I), and replaces th
   to a fraction of a voxel, of occluded slanted faces. One block at each level, on the
   hypotheses set at width 0.5 (1000 steps, bf16, same seed): holdout-mesh Jaccard 0.941
   against 0.938, cross-entropy 0.0196 against 0.0232; giving those layers each cell's
-  position as three more channels (CoordConv; Liu et al. 2018) did not help (0.938);
+  position as three more channels (CoordConv; Liu et al. 2018) did not help (0.938). At
+  width 2 the block costs a quarter more time per step, and 5000 steps with it (6,144 s)
+  matched 6000 without it (6,093 s): 0.978 on holdout meshes either way. It is therefore
+  off by default;
 - a learned per-voxel logit offset, started at the training data's mean occupancy, gives it
   what the original's per-voxel output layer had for free: the grid is centred on the
   object, so how likely a voxel is to be full depends on where it is.
