@@ -26,6 +26,7 @@ import numpy as np
 import trimesh
 
 from visuotactile.grid import VoxelGrid
+from visuotactile.metrics import jaccard
 from visuotactile.objects.shapes import geometric_shape, shape_views
 from visuotactile.sensing.camera import Camera, object_pose, render_depth
 from visuotactile.voxelize import solid_occupancy
@@ -86,7 +87,7 @@ def jaccard_sensitivity(n_objects: int = 40, views: int = 3, seed: int = 0) -> d
                     moved = _misplaced(posed, kind, d * grid.voxel_size, rng)
                     occ = solid_occupancy(trimesh.Trimesh(moved, mesh.faces, process=False),
                                           grid)
-                    scores[kind][d].append((occ & truth).sum() / (occ | truth).sum())
+                    scores[kind][d].append(jaccard(occ, truth))
     return {"jaccard": {k: {str(d): float(np.mean(v)) for d, v in per.items()}
                         for k, per in scores.items()},
             "n_views": len(sizes), "mean_voxel_size_mm": 1e3 * float(np.mean(sizes)),
