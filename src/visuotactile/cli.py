@@ -133,6 +133,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_dispatch("completion.command"))
 
     # ---------------------------------------------------------------- evaluate
+    p = sub.add_parser("score", help="40^3 Jaccard of networks (and of their ensemble) on the "
+                                     "splits of a triplet file")
+    p.add_argument("--model", action="append", required=True, metavar="MODEL",
+                   help="a checkpoint or shipped name; repeat to score several networks and "
+                        "the mean of their probabilities")
+    p.add_argument("--data", required=True, help="triplet FILE.h5")
+    p.add_argument("--splits", nargs="+", default=["train", "holdout_view", "holdout_mesh"])
+    p.add_argument("--symmetric", action="store_true",
+                   help="average each network over the grid's 8 mirror images")
+    p.add_argument("--precision", choices=["fp32", "bf16"], default="fp32")
+    p.add_argument("--max-views", type=int, default=None,
+                   help="score an evenly spaced subset of at most this many views per split")
+    p.add_argument("--out", default=None, help="also write the scores as JSON here")
+    p.set_defaults(func=_dispatch("experiments.grid_scores"))
+
     p = sub.add_parser("evaluate", help="the paper's Tables I, II and V (time) over a folder of meshes")
     p.add_argument("--meshes", required=True)
     p.add_argument("--views", type=int, default=3)

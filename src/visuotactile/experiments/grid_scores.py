@@ -11,16 +11,58 @@ import numpy as np
 
 from ..dataset.format import SPLITS
 
-__all__ = ["view_jaccards", "split_jaccard", "split_scores"]
+__all__ = ["view_jaccards", "ensemble_view_jaccards", "split_jaccard", "split_scores",
+           "run_cli"]
+
+
+def _load(model):
+    from ..models import load_model
+
+    return (load_model(model) if isinstance(model, (str, bytes)) or hasattr(model, "__fspath__")
+            else model)
+
+
+def _batches(nets, data, split, batch_size, max_views, symmetric, precision):
+    """Yield ``(truth, [probabilities of each net])`` over the views of one split."""
+    import torch
+
+    from ..dataset.torch_dataset import TripletDataset
+    from ..models.symmetry import average_over_symmetries
+
+    first = nets[0]
+    ds = TripletDataset(data, split, inputs=first.input_mode, channels=first.channels)
+    idx = np.arange(len(ds))
+    if max_views is not None and len(idx) > max_views:
+        idx = np.linspace(0, len(idx) - 1, max_views).round().astype(int)
+    for start in range(0, len(idx), batch_size):
+        items = [ds[int(i)] for i in idx[start:start + batch_size]]
+        x = torch.stack([a for a, _ in items]).numpy()
+        y = torch.stack([b for _, b in items]).numpy() > 0.5
+        probs = []
+        for net in nets:
+            def predict(z, net=net):
+                # duck-typed networks without a precision argument run in float32
+                return (net.predict_proba(z) if precision == "fp32"
+                        else net.predict_proba(z, precision=precision))
+            probs.append(average_over_symmetries(predict, x, first.channels) if symmetric
+                         else predict(x))
+        yield y, probs
+
+
+def _ious(prob: np.ndarray, y: np.ndarray) -> list:
+    pred = prob >= 0.5
+    inter = (pred & y).reshape(len(y), -1).sum(1)
+    union = (pred | y).reshape(len(y), -1).sum(1)
+    return np.where(union > 0, inter / np.maximum(union, 1), 1.0).tolist()
 
 
 def view_jaccards(model, data, split: str, batch_size: int = 32, max_views=None,
-                  symmetric: bool = False) -> np.ndarray:
+                  symmetric: bool = False, precision: str = "fp32") -> np.ndarray:
     """40^3 Jaccard of a network on each view of one split.
 
     Parameters
     ----------
-    model : CompletionNet or str
+    model : CompletionNet, Ensemble or str
         A network, a shipped name or a checkpoint path
         (:func:`visuotactile.models.load_model`).
     data : str or Path
@@ -33,6 +75,8 @@ def view_jaccards(model, data, split: str, batch_size: int = 32, max_views=None,
         Score the network averaged over the grid's mirror images
         (:func:`visuotactile.models.symmetry.average_over_symmetries`), as ``complete``
         runs it with ``symmetric=True``; False scores one forward pass, as the paper did.
+    precision : {"fp32", "bf16"}
+        The network's arithmetic (:mod:`visuotactile.models.precision`).
 
     Returns
     -------
@@ -40,29 +84,41 @@ def view_jaccards(model, data, split: str, batch_size: int = 32, max_views=None,
         Per-view IoU of the output thresholded at 0.5 (1 where both are empty), in the
         split's order.
     """
-    import torch
-
-    from ..dataset.torch_dataset import TripletDataset
-    from ..models import load_model
-    from ..models.symmetry import average_over_symmetries
-
-    net = load_model(model) if isinstance(model, (str, bytes)) or hasattr(model, "__fspath__") else model
-    ds = TripletDataset(data, split, inputs=net.input_mode, channels=net.channels)
-    idx = np.arange(len(ds))
-    if max_views is not None and len(idx) > max_views:
-        idx = np.linspace(0, len(idx) - 1, max_views).round().astype(int)
     scores = []
-    for start in range(0, len(idx), batch_size):
-        items = [ds[int(i)] for i in idx[start:start + batch_size]]
-        x = torch.stack([a for a, _ in items]).numpy()
-        y = torch.stack([b for _, b in items]).numpy() > 0.5
-        prob = (average_over_symmetries(net.predict_proba, x, net.channels) if symmetric
-                else net.predict_proba(x))
-        pred = prob >= 0.5
-        inter = (pred & y).reshape(len(y), -1).sum(1)
-        union = (pred | y).reshape(len(y), -1).sum(1)
-        scores.extend(np.where(union > 0, inter / np.maximum(union, 1), 1.0).tolist())
+    for y, (prob,) in _batches([_load(model)], data, split, batch_size, max_views, symmetric,
+                               precision):
+        scores.extend(_ious(prob, y))
     return np.asarray(scores, dtype=np.float64)
+
+
+def ensemble_view_jaccards(models, data, split: str, batch_size: int = 32, max_views=None,
+                           symmetric: bool = False, precision: str = "fp32") -> list:
+    """Per-view Jaccard of each of several networks and of their mean, in one pass.
+
+    The members' probabilities are computed once per view and reused for the ensemble
+    (:class:`visuotactile.models.Ensemble`), so scoring the members beside it, a baseline
+    measured in the same run, costs nothing extra.
+
+    Parameters
+    ----------
+    models : sequence of CompletionNet or str
+        Two or more networks that read the same inputs.
+    data, split, batch_size, max_views, symmetric, precision
+        As for :func:`view_jaccards`.
+
+    Returns
+    -------
+    list of (n,) float
+        One array per member, in order, then the ensemble's.
+    """
+    from ..models.ensemble import Ensemble
+
+    nets = Ensemble([_load(m) for m in models]).members   # refuses mismatched members
+    scores = [[] for _ in range(len(nets) + 1)]
+    for y, probs in _batches(nets, data, split, batch_size, max_views, symmetric, precision):
+        for k, prob in enumerate(probs + [np.mean(probs, axis=0)]):
+            scores[k].extend(_ious(prob, y))
+    return [np.asarray(s, dtype=np.float64) for s in scores]
 
 
 def split_jaccard(model, data, split: str, batch_size: int = 32, max_views=None,
@@ -87,3 +143,49 @@ def split_scores(model, data, splits=SPLITS, max_views=None, symmetric: bool = F
         if r["n"]:
             out[split] = r
     return out
+
+
+def run_cli(args) -> int:
+    """``visuotactile score``: the 40^3 Jaccard of networks, and of their ensemble, per split."""
+    from pathlib import Path
+
+    from ..dataset.format import open_dataset, split_rows
+    from ..errors import InputError
+    from ..models import load_model
+    from .evaluate import write_json
+
+    if not Path(args.data).is_file():
+        raise InputError(f"dataset {args.data} does not exist")
+    unknown = [s for s in args.splits if s not in SPLITS]
+    if unknown:
+        raise InputError(f"unknown split(s) {unknown}; expected {', '.join(SPLITS)}")
+    if args.max_views is not None and args.max_views < 1:
+        raise InputError(f"--max-views must be at least 1; got {args.max_views}")
+    nets = [load_model(m) for m in args.model]
+    names = list(args.model) + (["ensemble (mean)"] if len(nets) > 1 else [])
+    with open_dataset(args.data) as f:
+        splits = [s for s in args.splits if len(split_rows(f, s))]
+    table = {name: {} for name in names}
+    for split in splits:
+        if len(nets) > 1:
+            per = ensemble_view_jaccards(nets, args.data, split, max_views=args.max_views,
+                                         symmetric=args.symmetric, precision=args.precision)
+        else:
+            per = [view_jaccards(nets[0], args.data, split, max_views=args.max_views,
+                                 symmetric=args.symmetric, precision=args.precision)]
+        for name, s in zip(names, per):
+            table[name][split] = {"n": int(len(s)), "jaccard": float(s.mean()),
+                                  "jaccard_std": float(s.std())}
+    how = "mirror-averaged" if args.symmetric else "one forward pass"
+    lines = [f"40^3 Jaccard on {args.data} ({how}, {args.precision})", "",
+             "| network | " + " | ".join(f"{s} ({table[names[0]][s]['n']})" for s in splits) + " |",
+             "|---|" + "---|" * len(splits)]
+    lines += [f"| {name} | " + " | ".join(f"{table[name][s]['jaccard']:.4f}" for s in splits)
+              + " |" for name in names]
+    print("\n".join(lines))
+    if args.out:
+        write_json(args.out, {"data": str(args.data), "symmetric": bool(args.symmetric),
+                              "precision": args.precision, "max_views": args.max_views,
+                              "models": list(args.model), "scores": table})
+        print(f"wrote {args.out}")
+    return 0
