@@ -121,7 +121,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--depth", required=True, help="depth CLOUD (.ply, .pcd, .xyz, .npy), camera frame, metres")
     p.add_argument("--tactile", default=None, help="tactile CLOUD")
     p.add_argument("--method", default="cnn")
-    p.add_argument("--model", default=None, help="MODEL.pt (default: the shipped weights)")
+    p.add_argument("--model", action="append", default=None, metavar="MODEL.pt",
+                   help="the network (default: the shipped weights); repeat it to complete "
+                        "with the mean of several (an ensemble)")
     p.add_argument("--symmetric", action="store_true",
                    help="network methods: average the network over the grid's 8 mirror images "
                         "(more accurate, about 2x the network's time)")

@@ -56,6 +56,28 @@ def test_complete_with_a_network(tmp_path, clouds, capsys, monkeypatch, symmetri
     assert json.loads(rep.read_text())["symmetric"] is symmetric
 
 
+def test_complete_with_several_networks_uses_their_mean(tmp_path, clouds, capsys, monkeypatch):
+    from visuotactile.models import checkpoint
+
+    nets = {"a.pt": DilateBehind(depth=12), "b.pt": DilateBehind(depth=2)}
+    monkeypatch.setattr(checkpoint, "load_model", lambda name, device="cpu": nets[name])
+    out, rep = tmp_path / "mesh.ply", tmp_path / "r.json"
+    rc, _, err = run(capsys, "--depth", clouds[0], "--tactile", clouds[1], "--model", "a.pt",
+                     "--model", "b.pt", "--out", out, "--report", rep)
+    assert rc == 0, err
+    assert [len(n.inputs) for n in nets.values()] == [1, 1]   # each member ran once
+    assert json.loads(rep.read_text())["model"] == ["a.pt", "b.pt"]
+    # the mean is 0.95 where both fill and 0.5, on the fence, where only the deeper one
+    # does: the completion lies between the members'
+    from visuotactile import io
+    from visuotactile.completion import complete
+
+    deep, shallow = (complete(io.read_cloud(clouds[0]), io.read_cloud(clouds[1]), method="cnn",
+                              model=nets[m]).mesh for m in ("a.pt", "b.pt"))
+    got = trimesh.load(out)
+    assert 1.2 * shallow.volume < got.volume < 0.8 * deep.volume
+
+
 def test_warnings_go_to_stderr(tmp_path, sphere_view, capsys):
     depth = np.vstack([sphere_view.depth, np.full((3, 3), np.nan)])
     np.save(tmp_path / "d.npy", depth)

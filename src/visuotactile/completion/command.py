@@ -29,7 +29,7 @@ def report(result, args) -> dict:
         "method": result.method,
         "depth": str(args.depth),
         "tactile": None if args.tactile is None else str(args.tactile),
-        "model": args.model,
+        "model": _model_arg(args.model),
         "symmetric": bool(getattr(args, "symmetric", False)),
         "precision": getattr(args, "precision", "fp32"),
         "out": str(args.out),
@@ -41,6 +41,13 @@ def report(result, args) -> dict:
         "timings_s": {k: float(v) for k, v in result.timings.items()},
         "warnings": list(result.warnings),
     }
+
+
+def _model_arg(model):
+    # one --model is recorded as it always was, a string; several as their list
+    if isinstance(model, (list, tuple)):
+        return model[0] if len(model) == 1 else list(model)
+    return model
 
 
 def run_cli(args) -> int:
@@ -64,7 +71,11 @@ def run_cli(args) -> int:
                              f"({', '.join(NETWORK_METHODS)}); method {args.method!r} takes none")
     depth = io.read_cloud(args.depth)
     tactile = None if args.tactile is None else io.read_cloud(args.tactile)
-    options = {} if args.model is None else {"model": args.model}
+    model = _model_arg(args.model)
+    if isinstance(model, list):
+        from ..models.ensemble import load_ensemble
+        model = load_ensemble(model)
+    options = {} if model is None else {"model": model}
     if symmetric:
         options["symmetric"] = True
     if precision != "fp32":

@@ -56,7 +56,7 @@ class Ensemble:
                              f"same channel layout; got (inputs, channels) {sorted(map(str, specs))}")
         self.members = members
         self.input_mode, self.channels = specs.pop()
-        self.in_channels = members[0].in_channels
+        self.in_channels = getattr(members[0], "in_channels", None)
 
     def __len__(self) -> int:
         return len(self.members)
@@ -69,8 +69,18 @@ class Ensemble:
         -------
         (B, 40, 40, 40) float32
         """
-        return np.mean([m.predict_proba(x, batch_size=batch_size, precision=precision)
-                        for m in self.members], axis=0).astype(np.float32, copy=False)
+        return np.mean([_predict(m, x, batch_size, precision) for m in self.members],
+                       axis=0).astype(np.float32, copy=False)
+
+
+def _predict(member, x, batch_size, precision):
+    from .base import CompletionNet
+
+    if isinstance(member, CompletionNet):
+        return member.predict_proba(x, batch_size=batch_size, precision=precision)
+    # a duck-typed network (a stand-in, a wrapper) need only take the input
+    return (member.predict_proba(x) if precision == "fp32"
+            else member.predict_proba(x, precision=precision))
 
 
 def load_ensemble(models, device="cpu") -> Ensemble:
