@@ -86,4 +86,6 @@ def test_score_command_refuses_bad_input_without_writing(small_set, tmp_path, ca
     assert main(["score", "--model", "cnn", "--model", "depth-cnn", "--data", str(small_set),
                  "--out", str(out)]) == 2
     assert "same inputs" in capsys.readouterr().err
+    assert main(["score", "--model", "cnn", "--model", "cnn", "--data", str(small_set)]) == 2
+    assert "names a network twice" in capsys.readouterr().err
     assert not out.exists()

@@ -161,10 +161,14 @@ def run_cli(args) -> int:
         raise InputError(f"unknown split(s) {unknown}; expected {', '.join(SPLITS)}")
     if args.max_views is not None and args.max_views < 1:
         raise InputError(f"--max-views must be at least 1; got {args.max_views}")
+    if len(set(args.model)) != len(args.model):
+        raise InputError(f"--model names a network twice ({', '.join(args.model)})")
     nets = [load_model(m) for m in args.model]
     names = list(args.model) + (["ensemble (mean)"] if len(nets) > 1 else [])
     with open_dataset(args.data) as f:
         splits = [s for s in args.splits if len(split_rows(f, s))]
+    if not splits:
+        raise InputError(f"{args.data} has no views in split(s) {', '.join(args.splits)}")
     table = {name: {} for name in names}
     for split in splits:
         if len(nets) > 1:
