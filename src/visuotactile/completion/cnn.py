@@ -13,13 +13,13 @@ process.
 """
 from __future__ import annotations
 
-import inspect
-from functools import lru_cache, partial
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
+from ..models.precision import predictor
 from ..models.symmetry import average_over_symmetries
 from .base import Completion, register
 from .surface import extract_surface
@@ -96,12 +96,7 @@ def _run(depth, tactile, grid, sw, model, surface, surface_options, use_touch: b
     with sw("network"):
         offsets = grid.point_offsets(depth) if channels == "offsets" else None
         x = network_input(net, depth_occ, tactile_occ, offsets)
-        predict = net.predict_proba
-        if precision != "fp32":
-            if "precision" not in inspect.signature(net.predict_proba).parameters:
-                raise InputError(f"precision {precision!r} needs a CompletionNet; this "
-                                 f"{type(net).__name__} runs in float32 only")
-            predict = partial(net.predict_proba, precision=precision)
+        predict = predictor(net, precision)
         if symmetric:
             prob = average_over_symmetries(predict, x, channels)
         else:

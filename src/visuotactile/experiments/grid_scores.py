@@ -27,9 +27,11 @@ def _batches(nets, data, split, batch_size, max_views, symmetric, precision):
     import torch
 
     from ..dataset.torch_dataset import TripletDataset
+    from ..models.precision import predictor
     from ..models.symmetry import average_over_symmetries
 
     first = nets[0]
+    predicts = [predictor(net, precision) for net in nets]
     ds = TripletDataset(data, split, inputs=first.input_mode, channels=first.channels)
     idx = np.arange(len(ds))
     if max_views is not None and len(idx) > max_views:
@@ -38,15 +40,8 @@ def _batches(nets, data, split, batch_size, max_views, symmetric, precision):
         items = [ds[int(i)] for i in idx[start:start + batch_size]]
         x = torch.stack([a for a, _ in items]).numpy()
         y = torch.stack([b for _, b in items]).numpy() > 0.5
-        probs = []
-        for net in nets:
-            def predict(z, net=net):
-                # duck-typed networks without a precision argument run in float32
-                return (net.predict_proba(z) if precision == "fp32"
-                        else net.predict_proba(z, precision=precision))
-            probs.append(average_over_symmetries(predict, x, first.channels) if symmetric
-                         else predict(x))
-        yield y, probs
+        yield y, [average_over_symmetries(p, x, first.channels) if symmetric else p(x)
+                  for p in predicts]
 
 
 def _ious(prob: np.ndarray, y: np.ndarray) -> list:

@@ -26,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
+from .precision import predictor
 
 __all__ = ["Ensemble", "load_ensemble"]
 
@@ -69,18 +70,8 @@ class Ensemble:
         -------
         (B, 40, 40, 40) float32
         """
-        return np.mean([_predict(m, x, batch_size, precision) for m in self.members],
+        return np.mean([predictor(m, precision, batch_size)(x) for m in self.members],
                        axis=0).astype(np.float32, copy=False)
-
-
-def _predict(member, x, batch_size, precision):
-    from .base import CompletionNet
-
-    if isinstance(member, CompletionNet):
-        return member.predict_proba(x, batch_size=batch_size, precision=precision)
-    # a duck-typed network (a stand-in, a wrapper) need only take the input
-    return (member.predict_proba(x) if precision == "fp32"
-            else member.predict_proba(x, precision=precision))
 
 
 def load_ensemble(models, device="cpu") -> Ensemble:

@@ -29,11 +29,15 @@ torch.float32
 """
 from __future__ import annotations
 
+import inspect
+from functools import partial
+
 import torch
 
 from ..errors import InputError
 
-__all__ = ["PRECISIONS", "bf16_supported", "check_precision", "autocast", "memory_format"]
+__all__ = ["PRECISIONS", "bf16_supported", "check_precision", "autocast", "memory_format",
+           "predictor"]
 
 #: the precisions a network can be trained or run in
 PRECISIONS = ("fp32", "bf16")
@@ -88,3 +92,39 @@ def memory_format(precision: str, device: torch.device) -> torch.memory_format:
     if precision == "bf16" and device.type == "cpu":
         return torch.channels_last_3d
     return torch.contiguous_format
+
+
+def predictor(net, precision: str = "fp32", batch_size=None):
+    """``net.predict_proba`` as a function of the input alone, in ``precision``.
+
+    Duck-typed networks (stand-ins, wrappers) need only take the input: they are called
+    without the keywords their ``predict_proba`` lacks, and refused when asked for a
+    precision they cannot run in.
+
+    Parameters
+    ----------
+    net : object with ``predict_proba``
+    precision : {"fp32", "bf16"}
+    batch_size : int, optional
+        Passed on where ``predict_proba`` takes it.
+
+    Returns
+    -------
+    callable
+        ``x -> probabilities``.
+
+    Raises
+    ------
+    InputError
+        For a precision other than fp32 and a ``predict_proba`` without that argument.
+    """
+    params = inspect.signature(net.predict_proba).parameters
+    kwargs = {}
+    if precision != "fp32":
+        if "precision" not in params:
+            raise InputError(f"precision {precision!r} needs a CompletionNet; this "
+                             f"{type(net).__name__} runs in float32 only")
+        kwargs["precision"] = precision
+    if batch_size is not None and "batch_size" in params:
+        kwargs["batch_size"] = batch_size
+    return partial(net.predict_proba, **kwargs)
