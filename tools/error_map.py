@@ -28,9 +28,7 @@ import numpy as np
 from scipy import ndimage
 
 from visuotactile.dataset.torch_dataset import TripletDataset
-from visuotactile.models import load_model
-from visuotactile.models.precision import predictor
-from visuotactile.models.symmetry import average_over_symmetries
+from visuotactile.experiments.grid_scores import split_predictions
 
 #: bins of the distance (columns) from a column to the nearest touched column; the last is
 #: open (a view without touches has every column in it)
@@ -50,7 +48,7 @@ def column_errors(prob, truth, touch) -> dict:
     Returns
     -------
     dict
-        ``fp``, ``fn``; ``front``, ``back``, ``outside`` (errors by region);
+        ``truth`` (true voxels), ``fp``, ``fn``; ``front``, ``back``, ``outside`` (errors by region);
         ``by_distance``: ``[columns, errors]`` per :data:`DISTANCE_BINS` bin, over columns the
         object reaches; ``behind_back``: errors at ``k`` voxels from the true back, ``k`` in
         -3..3 (negative: inside the object).
@@ -64,7 +62,7 @@ def column_errors(prob, truth, touch) -> dict:
     last = np.where(reached, truth.shape[2] - 1 - truth[:, :, ::-1].argmax(2), 0)
     middle = (first + last) / 2.0
     back_half = reached[..., None] & (z >= middle[..., None])
-    out = {"fp": int((pred & ~truth).sum()), "fn": int((~pred & truth).sum()),
+    out = {"truth": int(truth.sum()), "fp": int((pred & ~truth).sum()), "fn": int((~pred & truth).sum()),
            "front": int((wrong & reached[..., None] & ~back_half).sum()),
            "back": int((wrong & back_half).sum()),
            "outside": int((wrong & ~reached[..., None]).sum())}
@@ -74,9 +72,10 @@ def column_errors(prob, truth, touch) -> dict:
     dist = (ndimage.distance_transform_edt(~touched) if touched.any()
             else np.full(touched.shape, 1e9))
     per_column = wrong.sum(2)
-    out["by_distance"] = [[int((m := reached & (dist >= lo) & (dist < hi)).sum()),
-                           int(per_column[m].sum())]
-                          for lo, hi in zip(DISTANCE_BINS[:-1], DISTANCE_BINS[1:])]
+    out["by_distance"] = []
+    for lo, hi in zip(DISTANCE_BINS[:-1], DISTANCE_BINS[1:]):
+        bin_ = reached & (dist >= lo) & (dist < hi)
+        out["by_distance"].append([int(bin_.sum()), int(per_column[bin_].sum())])
     rel = z[None, None, :] - last[..., None]
     out["behind_back"] = {int(k): int((wrong & reached[..., None] & (rel == k)).sum())
                           for k in range(-3, 4)}
@@ -108,25 +107,16 @@ def error_map(model, data, split="holdout_view", max_views=320, symmetric=False,
         views of :func:`column_errors`'s counts (``by_distance`` as columns and errors per
         view, and errors per column).
     """
-    import torch
-
-    net = load_model(model) if isinstance(model, str) else model
-    ds = TripletDataset(data, split, inputs=net.input_mode, channels=net.channels)
-    if len(ds) == 0:
+    # the stored touches of the same views: split_predictions hands back only the network's
+    # input, in which depth and touch are merged
+    touches = TripletDataset(data, split)
+    rows = []
+    for views, truth, (prob,) in split_predictions([model], data, split, batch_size, max_views,
+                                                   symmetric, precision):
+        for k, i in enumerate(views):
+            rows.append(column_errors(prob[k], truth[k], touches.grids(int(i))[1]))
+    if not rows:
         raise SystemExit(f"error_map: split {split!r} of {data} has no views")
-    predict = predictor(net, precision)
-    idx = np.linspace(0, len(ds) - 1, min(max_views, len(ds))).round().astype(int)
-    rows, ious, voxels = [], [], []
-    for start in range(0, len(idx), batch_size):
-        chunk = idx[start:start + batch_size]
-        x = torch.stack([ds[int(i)][0] for i in chunk]).numpy()
-        prob = average_over_symmetries(predict, x, net.channels) if symmetric else predict(x)
-        for k, i in enumerate(chunk):
-            _, touch, truth = ds.grids(int(i))
-            pred = prob[k] >= 0.5
-            ious.append((pred & truth).sum() / max((pred | truth).sum(), 1))
-            voxels.append(truth.sum())
-            rows.append(column_errors(prob[k], truth, touch))
     n = len(rows)
     mean = {key: sum(r[key] for r in rows) / n
             for key in ("fp", "fn", "front", "back", "outside")}
@@ -136,8 +126,11 @@ def error_map(model, data, split="holdout_view", max_views=320, symmetric=False,
                            for (lo, hi), (c, e) in zip(zip(DISTANCE_BINS[:-1], DISTANCE_BINS[1:]),
                                                        columns.tolist())]
     mean["behind_back"] = {k: sum(r["behind_back"][k] for r in rows) / n for k in range(-3, 4)}
-    return {"views": n, "jaccard": float(np.mean(ious)), "truth_voxels": float(np.mean(voxels)),
-            **mean}
+    # intersection = truth - fn, union = truth + fp (1 where both are empty, as the scorers)
+    ious = [(r["truth"] - r["fn"]) / (r["truth"] + r["fp"]) if r["truth"] + r["fp"] else 1.0
+            for r in rows]
+    return {"views": n, "jaccard": float(np.mean(ious)),
+            "truth_voxels": float(np.mean([r["truth"] for r in rows])), **mean}
 
 
 def main(argv=None) -> int:

@@ -11,8 +11,8 @@ import numpy as np
 
 from ..dataset.format import SPLITS
 
-__all__ = ["view_jaccards", "ensemble_view_jaccards", "split_jaccard", "split_scores",
-           "run_cli"]
+__all__ = ["split_predictions", "view_jaccards", "ensemble_view_jaccards", "split_jaccard",
+           "split_scores", "run_cli"]
 
 
 def _load(model):
@@ -22,14 +22,37 @@ def _load(model):
             else model)
 
 
-def _batches(nets, data, split, batch_size, max_views, symmetric, precision):
-    """Yield ``(truth, [probabilities of each net])`` over the views of one split."""
+def split_predictions(models, data, split: str, batch_size: int = 32, max_views=None,
+                      symmetric: bool = False, precision: str = "fp32"):
+    """The networks' probabilities over the views of one split, batch by batch.
+
+    The loop that every score of this module runs, open for diagnostics that need more than
+    a Jaccard (``tools/error_map.py``).
+
+    Parameters
+    ----------
+    models : sequence of CompletionNet or str
+        Networks (or shipped names, checkpoint paths) that read the same inputs; the first
+        one's input mode and channel layout build the inputs.
+    data, split, batch_size, max_views, symmetric, precision
+        As for :func:`view_jaccards`.
+
+    Yields
+    ------
+    views : (b,) int
+        The batch's views, as indices into the split's views (the evenly spaced subset
+        when ``max_views`` is given).
+    truth : (b, 40, 40, 40) bool
+    probabilities : list of (b, 40, 40, 40) float
+        One array per network, in order.
+    """
     import torch
 
     from ..dataset.torch_dataset import TripletDataset
     from ..models.precision import predictor
     from ..models.symmetry import average_over_symmetries
 
+    nets = [_load(m) for m in models]
     first = nets[0]
     predicts = [predictor(net, precision) for net in nets]
     ds = TripletDataset(data, split, inputs=first.input_mode, channels=first.channels)
@@ -37,11 +60,12 @@ def _batches(nets, data, split, batch_size, max_views, symmetric, precision):
     if max_views is not None and len(idx) > max_views:
         idx = np.linspace(0, len(idx) - 1, max_views).round().astype(int)
     for start in range(0, len(idx), batch_size):
-        items = [ds[int(i)] for i in idx[start:start + batch_size]]
+        views = idx[start:start + batch_size]
+        items = [ds[int(i)] for i in views]
         x = torch.stack([a for a, _ in items]).numpy()
         y = torch.stack([b for _, b in items]).numpy() > 0.5
-        yield y, [average_over_symmetries(p, x, first.channels) if symmetric else p(x)
-                  for p in predicts]
+        yield views, y, [average_over_symmetries(p, x, first.channels) if symmetric else p(x)
+                         for p in predicts]
 
 
 def _ious(prob: np.ndarray, y: np.ndarray) -> list:
@@ -80,8 +104,8 @@ def view_jaccards(model, data, split: str, batch_size: int = 32, max_views=None,
         split's order.
     """
     scores = []
-    for y, (prob,) in _batches([_load(model)], data, split, batch_size, max_views, symmetric,
-                               precision):
+    for _, y, (prob,) in split_predictions([model], data, split, batch_size, max_views,
+                                           symmetric, precision):
         scores.extend(_ious(prob, y))
     return np.asarray(scores, dtype=np.float64)
 
@@ -110,7 +134,8 @@ def ensemble_view_jaccards(models, data, split: str, batch_size: int = 32, max_v
 
     nets = Ensemble([_load(m) for m in models]).members   # refuses mismatched members
     scores = [[] for _ in range(len(nets) + 1)]
-    for y, probs in _batches(nets, data, split, batch_size, max_views, symmetric, precision):
+    for _, y, probs in split_predictions(nets, data, split, batch_size, max_views, symmetric,
+                                         precision):
         for k, prob in enumerate(probs + [np.mean(probs, axis=0)]):
             scores[k].extend(_ious(prob, y))
     return [np.asarray(s, dtype=np.float64) for s in scores]
