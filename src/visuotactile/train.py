@@ -6,7 +6,8 @@ architecture's learning rate (the paper's 1e-4 for its own network), batch 32, b
 at random *with replacement* and training counted in steps; every ``eval_every`` steps (the
 original's 100-batch "epoch") the network is scored on a fixed sample of each split
 (cross-entropy and Jaccard of the output thresholded at 0.5), and the weights with the best
-holdout Jaccard are kept.
+holdout Jaccard are kept: the holdout meshes' when the file has them, else the holdout
+views' (else the training views').
 
 ``schedule="cosine"`` (not the paper's) lowers the learning rate from ``lr`` to zero over
 the run along half a cosine (Loshchilov and Hutter 2017, "SGDR: stochastic gradient descent
