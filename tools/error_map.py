@@ -29,6 +29,7 @@ from scipy import ndimage
 
 from visuotactile.dataset.torch_dataset import TripletDataset
 from visuotactile.experiments.grid_scores import split_predictions
+from visuotactile.io import atomic_write
 
 #: bins of the distance (columns) from a column to the nearest touched column; the last is
 #: open (a view without touches has every column in it)
@@ -121,7 +122,9 @@ def error_map(model, data, split="holdout_view", max_views=320, symmetric=False,
     mean = {key: sum(r[key] for r in rows) / n
             for key in ("fp", "fn", "front", "back", "outside")}
     columns = np.sum([r["by_distance"] for r in rows], axis=0)
-    mean["by_distance"] = [{"columns": [lo, hi], "columns_per_view": c / n,
+    # the open bin's upper bound as None: JSON has no infinity
+    mean["by_distance"] = [{"columns": [lo, hi if hi < float("inf") else None],
+                            "columns_per_view": c / n,
                             "errors_per_column": e / max(c, 1)}
                            for (lo, hi), (c, e) in zip(zip(DISTANCE_BINS[:-1], DISTANCE_BINS[1:]),
                                                        columns.tolist())]
@@ -154,14 +157,15 @@ def main(argv=None) -> int:
     print("distance to the nearest touched column   columns/view   errors/column")
     for b in r["by_distance"]:
         lo, hi = b["columns"]
-        span = f"[{lo:g}, {hi:g})" if hi < float("inf") else f"{lo:g} or more"
+        span = f"[{lo:g}, {hi:g})" if hi is not None else f"{lo:g} or more"
         print(f"  {span:<38s} {b['columns_per_view']:7.1f}"
               f"         {b['errors_per_column']:.3f}")
     print("errors by voxels behind the true back: "
           + ", ".join(f"{k:+d}: {v:.1f}" for k, v in r["behind_back"].items()))
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump({**vars(args), **r}, f, indent=1)
+        with atomic_write(args.json, "w") as f:
+            json.dump({**{k: v for k, v in vars(args).items() if k != "json"}, **r}, f,
+                      indent=1, allow_nan=False)
     return 0
 
 
