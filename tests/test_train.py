@@ -98,6 +98,20 @@ def test_bf16_training_learns_and_keeps_float32_weights(splits, tmp_path):
         train(splits, tmp_path / "m.pt", steps=40, **kw)
 
 
+def test_lovasz_loss_learns_is_recorded_and_is_not_resumed_as_cross_entropy(splits, tmp_path):
+    torch.manual_seed(0)
+    before = mean_bce(build_model("vtnet", 1, **SMALL), splits["train"])
+    kw = dict(hparams=SMALL, batch_size=8, lr=3e-3, eval_every=10, eval_batches=1, seed=0,
+              threads=1)
+    res = train(splits, tmp_path / "m.pt", steps=30, loss="bce+lovasz", **kw)
+    assert mean_bce(res.model, splits["train"]) < 0.85 * before
+    assert load_model(res.out).checkpoint_meta["config"]["loss"] == "bce+lovasz"
+    with pytest.raises(InputError, match="another configuration"):
+        train(splits, tmp_path / "m.pt", steps=40, **kw)
+    with pytest.raises(InputError, match="unknown loss"):
+        train(splits, tmp_path / "n.pt", steps=1, loss="dice", **kw)
+
+
 class Interrupting(Dataset):
     """A dataset that raises KeyboardInterrupt (Ctrl-C) at its n-th item access."""
 
@@ -282,6 +296,11 @@ def test_cli_trains_from_a_triplet_file(tmp_path, capsys):
     capsys.readouterr()
     assert cli_main(base + ["--steps", "4"]) == 2
     assert "another configuration" in capsys.readouterr().err
+    # so is the loss
+    lovasz = base[:-1] + [str(tmp_path / "lovasz.pt"), "--steps", "2", "--loss", "bce+lovasz"]
+    assert cli_main(lovasz) == 0
+    assert load_model(tmp_path / "lovasz.pt").checkpoint_meta["config"]["loss"] == "bce+lovasz"
+    capsys.readouterr()
     # the sub-voxel offsets layout needs a file that records them
     offsets = ["train", "--inputs", "depth+tactile", "--channels", "offsets", "--width", "0.25",
                "--steps", "2", "--batch-size", "4", "--eval-every", "2", "--threads", "1"]

@@ -111,6 +111,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="draw fresh Algorithm 1 touches for each training view at every access")
     p.add_argument("--mirror-augment", action="store_true",
                    help="map each training view by a random mirror symmetry of the grid")
+    p.add_argument("--loss", choices=["bce", "bce+lovasz"], default="bce",  # losses.LOSSES
+                   help="voxel-wise cross-entropy (the paper), or that plus the Lovasz hinge, "
+                        "a surrogate of the Jaccard score")
     p.add_argument("--precision", choices=["fp32", "bf16"], default="fp32",
                    help="bf16: bfloat16 mixed precision, about 2x faster on CPUs with "
                         "AVX512-BF16 or AMX (weights stay float32)")
@@ -208,6 +211,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "refine=1 (repeatable)")
     e.add_argument("--channels", choices=["merged", "separate", "offsets"], default="merged",
                    help="input channel layout of every network (see 'train --channels')")
+    e.add_argument("--loss", choices=["bce", "bce+lovasz"], default="bce",
+                   help="training loss of every network (see 'train --loss')")
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--workers", type=int, default=2)
     e.add_argument("--threads", type=int, default=None)

@@ -22,6 +22,11 @@ float32 (width 0.5, 1000 steps: holdout-mesh Jaccard 0.9347 against 0.9349, ever
 evaluation within 0.0004).
 The loss, the scores, the weights and the optimizer stay float32.
 
+``loss="bce+lovasz"`` (``--loss bce+lovasz``, not the paper's) adds the Lovász hinge, a
+surrogate of the Jaccard score itself (:mod:`visuotactile.losses`): on the geometric shapes
+(width 0.5, 1000 steps) it lifts the Jaccard of every split by 0.0013 to 0.0019.  The log's
+``loss`` column stays the cross-entropy, so runs with either loss read alike.
+
 Files, for ``--out DIR/NAME.pt``:
 
 - ``DIR/NAME.pt``: the best weights (a checkpoint of :mod:`visuotactile.models.checkpoint`);
@@ -67,6 +72,7 @@ from torch.utils.data import DataLoader, Sampler, Subset
 
 from .dataset.format import SPLITS, mesh_names_by_split
 from .errors import InputError
+from .losses import check_loss, training_loss
 from .models import ARCHITECTURES, DEFAULT_ARCH, build_model, in_channels
 from .models.checkpoint import GRID_CONVENTION, load_checkpoint, save_checkpoint
 from .models.inputs import check_input_spec
@@ -311,7 +317,7 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
           batch_size: int = 32, lr: float | None = None, schedule: str = "constant",
           eval_every: int | None = None,
           eval_batches: int = DEFAULT_EVAL_BATCHES, touch_augment: bool = False,
-          mirror_augment: bool = False, seed: int = 0,
+          mirror_augment: bool = False, loss: str = "bce", seed: int = 0,
           device=None, threads: int | None = None, workers: int | None = None,
           precision: str = "fp32", progress: bool | None = None, log=None) -> TrainResult:
     """Train a completion network, resuming an interrupted run of the same configuration.
@@ -353,6 +359,9 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
     mirror_augment : bool
         Map every training view by a random one of the grid's eight mirror symmetries at
         every access (triplet files only; :mod:`visuotactile.models.symmetry`).
+    loss : {"bce", "bce+lovasz"}
+        The paper's voxel-wise cross-entropy, or that plus the Lovász hinge, a surrogate of
+        the Jaccard score itself (:mod:`visuotactile.losses`).
     seed : int
         Seeds the initialisation, the batches and the evaluation sample.
     device : str, optional
@@ -393,6 +402,7 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
     if schedule not in SCHEDULES:
         raise InputError(f"unknown learning-rate schedule {schedule!r}; expected one of "
                          f"{', '.join(SCHEDULES)}")
+    check_loss(loss)
 
     rank, world, local_rank = _distributed_env()
     if batch_size % world:
@@ -420,7 +430,7 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
     try:
         return _train(data, Path(out), inputs, channels, arch, dict(hparams or {}), steps,
                       batch_size, lr, schedule, eval_every, eval_batches, touch_augment,
-                      mirror_augment, seed, dev, workers, precision, progress, log, rank,
+                      mirror_augment, loss, seed, dev, workers, precision, progress, log, rank,
                       world)
     finally:
         if own_group:
@@ -435,8 +445,8 @@ def _lr_at(step: int, steps: int, lr: float, schedule: str) -> float:
 
 
 def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, schedule,
-           eval_every, eval_batches, touch_augment, mirror_augment, seed, dev, workers, precision,
-           progress, log, rank, world):
+           eval_every, eval_batches, touch_augment, mirror_augment, loss, seed, dev, workers,
+           precision, progress, log, rank, world):
     out_path, last_path, log_path = run_paths(out)
     sets = _open_splits(data, inputs, channels, touch_augment, seed, mirror_augment)
     holdout = next((s for s in ("holdout_mesh", "holdout_view") if s in sets), "train")
@@ -458,6 +468,8 @@ def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, sc
         config["mirror_augment"] = True
     if precision != "fp32":     # likewise
         config["precision"] = precision
+    if loss != "bce":           # likewise
+        config["loss"] = loss
 
     # ---- resume: rank 0 reads the file and hands it to the others, who may not see it
     state = None
@@ -550,9 +562,9 @@ def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, sc
             with autocast(precision, dev):
                 logits = model(x)
             logits = logits.float()  # the loss and the scores in float32 whatever the precision
-            loss = F.binary_cross_entropy_with_logits(logits, y)
+            objective = training_loss(loss, logits, y)
             opt.zero_grad(set_to_none=True)
-            loss.backward()
+            objective.backward()
             opt.step()
             with torch.no_grad():
                 bce, jac = _batch_scores(logits.detach(), y)
@@ -606,7 +618,8 @@ def run_cli(args) -> int:
                    lr=args.lr, schedule=getattr(args, "schedule", "constant"),
                    eval_every=args.eval_every,
                    touch_augment=getattr(args, "touch_augment", False),
-                   mirror_augment=getattr(args, "mirror_augment", False), seed=args.seed,
+                   mirror_augment=getattr(args, "mirror_augment", False),
+                   loss=getattr(args, "loss", "bce"), seed=args.seed,
                    device=args.device, threads=args.threads,
                    precision=getattr(args, "precision", "fp32"))
     if _distributed_env()[0] == 0:

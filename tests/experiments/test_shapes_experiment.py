@@ -69,21 +69,24 @@ def test_shapes_experiment_command_runs_end_to_end(tmp_path, capsys):
     assert (out / "shapes_hypotheses.h5").read_bytes() == before
 
 
-def test_shapes_experiment_trains_on_the_chosen_channel_layout_precision_and_hparams(tmp_path):
+def test_shapes_experiment_trains_on_the_chosen_channel_layout_precision_hparams_and_loss(
+        tmp_path):
     out = tmp_path / "offsets"
     # bfloat16 where this CPU has it (the table says so), float32 elsewhere
     precision = "bf16" if bf16_supported(torch.device("cpu")) else "fp32"
     assert main(["experiment", "shapes", "--out", str(out), "--shapes", "5",
                  "--views-per-mesh", "2", "--modes", "depth", "--single-steps", "2",
                  "--single-width", "0.125", "--channels", "offsets", "--workers", "1",
-                 "--threads", "1", "--precision", precision, "--hparam", "refine=1"]) == 0
+                 "--threads", "1", "--precision", precision, "--hparam", "refine=1",
+                 "--loss", "bce+lovasz"]) == 0
     ckpt = load_checkpoint(out / "hypotheses_depth.pt")
     assert (ckpt["channels"], ckpt["in_channels"]) == ("offsets", 4)
     assert ckpt["hparams"]["refine"] == 1 and ckpt["hparams"]["width"] == 0.125
     assert ckpt["meta"]["config"].get("precision", "fp32") == precision
+    assert ckpt["meta"]["config"]["loss"] == "bce+lovasz"
     res = json.loads((out / "hypotheses_results.json").read_text())
     assert res["config"]["channels"] == "offsets" and set(res["results"]) == {"depth"}
     assert res["config"]["precision"] == precision and res["config"]["hparams"] == {"refine": 1}
     table = (out / "hypotheses_results.md").read_text()
-    assert "sub-voxel offsets" in table and "refine 1" in table
+    assert "sub-voxel offsets" in table and "refine 1" in table and "loss bce+lovasz" in table
     assert ("bfloat16" in table) == (precision == "bf16")

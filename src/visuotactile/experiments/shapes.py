@@ -38,7 +38,7 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
                           single_steps: int = 2000,
                           lr: float = 1e-3, schedule: str = "cosine", arch=None, width=1.0,
                           single_width=0.5, hparams=None, channels: str = "merged",
-                          seed: int = 0,
+                          loss: str = "bce", seed: int = 0,
                           symmetric: bool = True,
                           workers: int = 2, threads=None, precision: str = "fp32",
                           modes=MODES, progress=None) -> dict:
@@ -73,6 +73,8 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
         (:class:`visuotactile.models.vtnet.VTNet`).
     channels : {"merged", "separate", "offsets"}
         Input channel layout of every network (:mod:`visuotactile.models.inputs`).
+    loss : {"bce", "bce+lovasz"}
+        Training loss of every network (:mod:`visuotactile.losses`).
     symmetric : bool
         Also score every network averaged over the grid's mirror images
         (:mod:`visuotactile.models.symmetry`), in ``results_symmetric``.
@@ -125,7 +127,7 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
         w = width if fused else single_width
         train(data, ckpt, inputs=mode, channels=channels, arch=arch,
               hparams={**(hparams or {}), **({} if w is None else {"width": w})},
-              steps=steps if fused else single_steps, lr=lr, schedule=schedule,
+              steps=steps if fused else single_steps, lr=lr, schedule=schedule, loss=loss,
               touch_augment=(mode != "depth"), seed=seed, threads=threads,
               precision=precision, progress=progress)
         results[mode] = split_scores(ckpt, data)
@@ -137,7 +139,7 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
                          "single_steps": single_steps, "lr": lr, "schedule": schedule,
                          "arch": arch or "vtnet", "width": width,
                          "single_width": single_width, "hparams": dict(hparams or {}),
-                         "channels": channels, "seed": seed,
+                         "channels": channels, "loss": loss, "seed": seed,
                          "precision": precision,
                          "data": str(data), "wall_s": time.perf_counter() - t0,
                          "train_wall_s": timing},  # training only, from the logs
@@ -188,6 +190,7 @@ def shapes_markdown(result: dict) -> str:
                  f"{c.get('single_steps', c['steps'])} for one modality, lr {c['lr']} "
                  f"({c.get('schedule', 'constant')}), "
                  + _LAYOUT_NOTES.get(c.get("channels", "merged"), f"{c['channels']} input")
+                 + (f", loss {c['loss']}" if c.get("loss", "bce") != "bce" else "")
                  + f", seed {c['seed']}"
                  + (", trained in bfloat16 mixed precision" if c.get("precision") == "bf16"
                     else ""))
@@ -208,7 +211,7 @@ def run_cli(args) -> int:
                               arch=args.arch, width=args.width,
                               single_width=args.single_width,
                               hparams=dict(args.hparam or []), channels=args.channels,
-                              seed=args.seed,
+                              loss=args.loss, seed=args.seed,
                               workers=args.workers, threads=args.threads,
                               precision=args.precision, modes=args.modes or MODES)
     print(shapes_markdown(r))
