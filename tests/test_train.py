@@ -81,35 +81,34 @@ def test_a_few_steps_lower_the_loss(splits, tmp_path):
     assert (best.arch, best.input_mode, best.channels) == ("vtnet", "depth+tactile", "merged")
 
 
+def learns_and_is_not_resumed_without(splits, tmp_path, **setting):
+    """Train 30 steps with ``setting`` (it must lower the loss), then check that the same run
+    without it refuses to resume; returns the trained run's best checkpoint."""
+    torch.manual_seed(0)
+    before = mean_bce(build_model("vtnet", 1, **SMALL), splits["train"])
+    kw = dict(hparams=SMALL, batch_size=8, lr=3e-3, eval_every=10, eval_batches=1, seed=0,
+              threads=1)
+    res = train(splits, tmp_path / "m.pt", steps=30, **setting, **kw)
+    assert mean_bce(res.model, splits["train"]) < 0.85 * before
+    with pytest.raises(InputError, match="another configuration"):
+        train(splits, tmp_path / "m.pt", steps=40, **kw)
+    return load_model(res.out)
+
+
 @pytest.mark.skipif(not bf16_supported(torch.device("cpu")),
                     reason="this CPU has no AVX512-BF16/AMX")
 def test_bf16_training_learns_and_keeps_float32_weights(splits, tmp_path):
-    torch.manual_seed(0)
-    before = mean_bce(build_model("vtnet", 1, **SMALL), splits["train"])
-    kw = dict(hparams=SMALL, batch_size=8, lr=3e-3, eval_every=10, eval_batches=1, seed=0,
-              threads=1)
-    res = train(splits, tmp_path / "m.pt", steps=30, precision="bf16", **kw)
-    assert mean_bce(res.model, splits["train"]) < 0.85 * before
-    best = load_model(res.out)
+    # a float32 run must not resume a bfloat16 one as if it were its own
+    best = learns_and_is_not_resumed_without(splits, tmp_path, precision="bf16")
     assert all(p.dtype == torch.float32 for p in best.parameters())
     assert best.checkpoint_meta["config"]["precision"] == "bf16"
-    # a float32 run must not resume a bfloat16 one as if it were its own
-    with pytest.raises(InputError, match="another configuration"):
-        train(splits, tmp_path / "m.pt", steps=40, **kw)
 
 
 def test_lovasz_loss_learns_is_recorded_and_is_not_resumed_as_cross_entropy(splits, tmp_path):
-    torch.manual_seed(0)
-    before = mean_bce(build_model("vtnet", 1, **SMALL), splits["train"])
-    kw = dict(hparams=SMALL, batch_size=8, lr=3e-3, eval_every=10, eval_batches=1, seed=0,
-              threads=1)
-    res = train(splits, tmp_path / "m.pt", steps=30, loss="bce+lovasz", **kw)
-    assert mean_bce(res.model, splits["train"]) < 0.85 * before
-    assert load_model(res.out).checkpoint_meta["config"]["loss"] == "bce+lovasz"
-    with pytest.raises(InputError, match="another configuration"):
-        train(splits, tmp_path / "m.pt", steps=40, **kw)
+    best = learns_and_is_not_resumed_without(splits, tmp_path, loss="bce+lovasz")
+    assert best.checkpoint_meta["config"]["loss"] == "bce+lovasz"
     with pytest.raises(InputError, match="unknown loss"):
-        train(splits, tmp_path / "n.pt", steps=1, loss="dice", **kw)
+        train(splits, tmp_path / "n.pt", hparams=SMALL, steps=1, loss="dice")
 
 
 class Interrupting(Dataset):

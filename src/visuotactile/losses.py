@@ -76,13 +76,14 @@ def lovasz_hinge(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     errors, order = torch.topk(errors, k, dim=1, sorted=True)
     truth = torch.gather(target, 1, order)
     # Jaccard loss of the first j voxels of the sorted order predicted wrongly, j = 1..k;
-    # its increments weigh each sorted error (the gradient of the extension)
+    # its increments weigh each sorted error (the gradient of the extension); they depend
+    # on the truth alone, so no gradient flows through them
     total = target.sum(1, keepdim=True)
     intersection = total - truth.cumsum(1)
     union = total + (1.0 - truth).cumsum(1)
     jaccard = 1.0 - intersection / union
     weights = torch.cat([jaccard[:, :1], jaccard[:, 1:] - jaccard[:, :-1]], dim=1)
-    return (F.relu(errors) * weights.detach()).sum(1).mean()
+    return (F.relu(errors) * weights).sum(1).mean()
 
 
 def training_loss(name: str, logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
