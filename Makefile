@@ -6,11 +6,11 @@ STAMP   := $(VENV)/.installed
 
 .PHONY: demo test test-all bench venv clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	# torch==2.13.0 resolves to the CPU wheel on this machine's disk.
-	$(BIN)/python -m pip install -q -e '.[physics,test]'
+	# constraints.txt pins torch==2.13.0, the CPU wheel on this machine's disk.
+	$(BIN)/python -m pip install -q -c constraints.txt -e '.[physics,test]'
 	touch $(STAMP)
 
 venv: $(STAMP)

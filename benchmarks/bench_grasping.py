@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from visuotactile.grasping.collision import ObjectCollider
+from visuotactile.hand.collision import ObjectCollider
 from visuotactile.grasping.execution import execute_grasp
 from visuotactile.grasping.planner import (DEFAULT_ROLLS, DEFAULT_SPREADS, fibonacci_sphere,
                                            grasp_from_approach)

@@ -1,6 +1,6 @@
 """How precise must a completion be to reach a given 40^3 Jaccard?
 
-The paper's ground truth marks every voxel the object intersects (REFERENCE.md section 2;
+The paper's ground truth marks every voxel the object intersects (docs/architecture.md, section 2;
 :func:`visuotactile.voxelize.solid_occupancy`), so a voxel that a face clips by a sliver is
 full, and a completion that puts the surface a little too far in or out loses every such
 voxel at once. This benchmark measures how fast: it takes views of the geometric-shapes

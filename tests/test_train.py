@@ -270,7 +270,7 @@ def write_triplet_file(path, n_per_split=(12, 4, 4), offsets=False):
 
 
 def test_cli_trains_from_a_triplet_file(tmp_path, capsys):
-    pytest.importorskip("visuotactile.dataset.torch_dataset")
+    pytest.importorskip("visuotactile.training_set")
     data = tmp_path / "d.h5"
     write_triplet_file(data)
     out = tmp_path / "depth.pt"
@@ -313,7 +313,7 @@ def test_cli_trains_from_a_triplet_file(tmp_path, capsys):
 
 
 def test_cli_hparam_reaches_the_architecture_and_bad_ones_are_refused(tmp_path, capsys):
-    pytest.importorskip("visuotactile.dataset.torch_dataset")
+    pytest.importorskip("visuotactile.training_set")
     data = tmp_path / "d.h5"
     write_triplet_file(data)
     base = ["train", "--data", str(data), "--inputs", "depth", "--width", "0.25", "--steps", "2",

@@ -27,7 +27,7 @@ import sys
 import numpy as np
 from scipy import ndimage
 
-from visuotactile.dataset.torch_dataset import TripletDataset
+from visuotactile.training_set import TripletDataset
 from visuotactile.experiments.grid_scores import split_predictions
 from visuotactile.io import atomic_write
 

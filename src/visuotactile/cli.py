@@ -1,4 +1,4 @@
-"""The ``visuotactile`` command (the contract of DESIGN.md).
+"""The ``visuotactile`` command (its contract: docs/architecture.md, "The command line").
 
 Each subcommand's flags are declared here, in one block per command, and its work is done by
 a ``run_cli(args) -> int`` function in the module that owns the concept; that module is
@@ -72,8 +72,20 @@ def build_parser() -> argparse.ArgumentParser:
                    help="fraction of training meshes' views kept as holdout views (default 0.2)")
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--workers", type=int, default=None, help="worker processes (default: CPU count)")
-    b.add_argument("--noise", choices=["none", "kinect"], default="none")
+    b.add_argument("--noise", choices=["none", "kinect", "mixed"], default="none",
+                   help="depth noise: none, the Kinect model, or either drawn per view")
     b.add_argument("--touches", type=int, default=40, help="Algorithm 1 touch samples per view")
+    b.add_argument("--touch-model", choices=["algorithm1", "hand", "mixed"], default="algorithm1",
+                   help="Algorithm 1 on the truth (the paper's training data), guarded moves of "
+                        "the simulated hand behind the object, or either drawn per view")
+    b.add_argument("--moves", default="0:10", metavar="MIN:MAX",
+                   help="guarded moves per view of the hand model, drawn uniformly (default 0:10)")
+    b.add_argument("--contact-error", type=float, default=0.003, metavar="METRES",
+                   help="standard deviation per axis of the hand's contact-localisation error "
+                        "(default 0.003)")
+    b.add_argument("--distance", default="1.0", metavar="MIN:MAX",
+                   help="camera-to-object distance in metres, or a range drawn per view "
+                        "(default 1.0, the paper's)")
     b.set_defaults(func=_dispatch("dataset.build"))
     i = dsub.add_parser("info", help="counts per split, occupancy statistics, build configuration")
     i.add_argument("file")
@@ -97,10 +109,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--schedule", choices=["constant", "cosine"], default="constant",
                    help="learning rate: constant (the paper) or cosine decay to zero at --steps")
     p.add_argument("--eval-every", type=int, default=None)
-    p.add_argument("--channels", choices=["merged", "separate", "offsets"], default="merged",
+    p.add_argument("--channels", choices=["merged", "separate", "offsets", "separate+offsets"],
+                   default="merged",
                    help="one merged occupancy channel (the paper), depth and touch as two "
                         "channels, or the merged channel and the depth points' sub-voxel "
-                        "offsets (needs a dataset built by this version)")
+                        "offsets (needs a dataset built by this version), or depth and touch "
+                        "apart with the offsets")
     p.add_argument("--width", type=float, default=None, help="width factor of the architecture")
     p.add_argument("--hparam", type=_hparam, action="append", default=[], metavar="KEY=VALUE",
                    help="another hyper-parameter of the architecture, e.g. refine=1 (repeatable)")
@@ -108,7 +122,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default=None, help="torch device (default: cuda if present)")
     p.add_argument("--threads", type=int, default=None)
     p.add_argument("--touch-augment", action="store_true",
-                   help="draw fresh Algorithm 1 touches for each training view at every access")
+                   help="fresh touches for each training view at every access: new Algorithm 1 "
+                        "touches, or a random subset of the recorded guarded moves")
+    p.add_argument("--touch-drop", type=float, default=0.0, metavar="P",
+                   help="with --touch-augment, the rate at which a training view loses all its "
+                        "touches (default 0)")
     p.add_argument("--mirror-augment", action="store_true",
                    help="map each training view by a random mirror symmetry of the grid")
     p.add_argument("--loss", choices=["bce", "bce+lovasz"], default="bce",  # losses.LOSSES
@@ -154,12 +172,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_dispatch("experiments.grid_scores"))
 
     p = sub.add_parser("evaluate", help="the paper's Tables I, II and V (time) over a folder of meshes")
-    p.add_argument("--meshes", required=True)
-    p.add_argument("--views", type=int, default=3)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--methods", default="cnn,depth-cnn,partial,convex-hull,gpis")
-    p.add_argument("--noise", choices=["none", "kinect"], default="none")
-    p.add_argument("--touch", choices=["algorithm1", "hand"], default="algorithm1")
+    p.add_argument("--meshes", required=True,
+                   help="folder of meshes (.stl/.ply/.obj, or the YCB layout) to simulate views of")
+    p.add_argument("--views", type=int, default=3,
+                   help="views per mesh that pass the paper's filter (default 3)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the views and touches")
+    p.add_argument("--methods", default="cnn,depth-cnn,partial,convex-hull,gpis",
+                   help="comma-separated completion methods (default: all five)")
+    p.add_argument("--protocol", choices=["clean", "noisy", "hand", "live"], default=None,
+                   help="sensing of the views: clean depth and Algorithm 1 touches, Kinect "
+                        "noise, guarded moves of the hand, or both (live, the paper's "
+                        "Holdout Live); overrides --noise and --touch")
+    p.add_argument("--noise", choices=["none", "kinect"], default="none",
+                   help="depth noise (default none)")
+    p.add_argument("--touch", choices=["algorithm1", "hand"], default="algorithm1",
+                   help="touch model: Algorithm 1 on the truth, or guarded moves of the hand")
+    p.add_argument("--moves", default=None, metavar="K[,K...]",
+                   help="guarded moves per view (hand touches; default 6); several values, "
+                        "e.g. 0,1,2,4,6,10, give a touch curve (table and figure)")
+    p.add_argument("--contact-error", type=float, default=0.003, metavar="METRES",
+                   help="the hand's contact-localisation error, per axis (default 0.003)")
+    p.add_argument("--split", choices=["all", "holdout_mesh", "train_mesh", "unseen_mesh"],
+                   default="all",
+                   help="only the meshes of this split of the shipped cnn's training data, e.g. "
+                        "holdout_mesh: the 12 YCB meshes it never saw (default all)")
     p.add_argument("--out", required=True, help="RESULTS.json")
     p.set_defaults(func=_dispatch("experiments.evaluate"))
 
@@ -168,10 +204,15 @@ def build_parser() -> argparse.ArgumentParser:
     gsub = p.add_subparsers(dest="grasp_command", metavar="ACTION")
     gsub.required = True
     g = gsub.add_parser("evaluate", help="the paper's Tables III, IV and V (grasping)")
-    g.add_argument("--meshes", required=True)
-    g.add_argument("--views", type=int, default=2)
-    g.add_argument("--seed", type=int, default=0)
-    g.add_argument("--methods", default="cnn,depth-cnn,partial,convex-hull,gpis")
+    g.add_argument("--meshes", required=True, help="folder of meshes to simulate views of")
+    g.add_argument("--views", type=int, default=2, help="views per mesh (default 2)")
+    g.add_argument("--seed", type=int, default=0, help="seed of the views and touches")
+    g.add_argument("--methods", default="cnn,depth-cnn,partial,convex-hull,gpis",
+                   help="comma-separated completion methods (default: all five)")
+    g.add_argument("--protocol", choices=["clean", "noisy", "hand", "live"], default="clean",
+                   help="sensing of the views, as in 'evaluate --protocol' (default clean)")
+    g.add_argument("--moves", type=int, default=6,
+                   help="guarded moves per view with the hand and live protocols (default 6)")
     g.add_argument("--out", required=True, help="GRASPS.json")
     g.add_argument("--grasps", type=int, default=5,
                    help="best-ranked grasps executed per completion (default 5)")
@@ -209,7 +250,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--hparam", type=_hparam, action="append", default=[], metavar="KEY=VALUE",
                    help="another hyper-parameter of every network's architecture, e.g. "
                         "refine=1 (repeatable)")
-    e.add_argument("--channels", choices=["merged", "separate", "offsets"], default="merged",
+    e.add_argument("--channels", choices=["merged", "separate", "offsets", "separate+offsets"],
+                   default="merged",
                    help="input channel layout of every network (see 'train --channels')")
     e.add_argument("--loss", choices=["bce", "bce+lovasz"], default="bce",
                    help="training loss of every network (see 'train --loss')")

@@ -81,7 +81,7 @@ class VoxelGrid:
     @classmethod
     def from_points(cls, points, dim: int = GRID_DIM, anchor=ANCHOR,
                     fill: float = FILL_FRACTION) -> "VoxelGrid":
-        """The grid of a partial cloud (REFERENCE.md section 2).
+        """The grid of a partial cloud (docs/architecture.md, section 2).
 
         Parameters
         ----------

@@ -43,6 +43,8 @@ import trimesh
 from .errors import InputError
 
 __all__ = [
+    "write_json_atomic",
+    "write_text_atomic",
     "CLOUD_FORMATS",
     "MESH_FORMATS",
     "read_cloud",
@@ -114,6 +116,32 @@ def atomic_write(path, mode: str = "wb") -> Iterator[IO]:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+def write_json_atomic(path, data, indent: int = 1) -> Path:
+    """Write ``data`` as JSON through :func:`atomic_write` (NaN written as ``NaN``).
+
+    Returns
+    -------
+    Path
+    """
+    import json
+
+    with atomic_write(path, "w") as f:
+        json.dump(data, f, indent=indent, allow_nan=True)
+    return Path(path)
+
+
+def write_text_atomic(path, text: str) -> Path:
+    """Write text through :func:`atomic_write`.
+
+    Returns
+    -------
+    Path
+    """
+    with atomic_write(path, "w") as f:
+        f.write(text)
+    return Path(path)
 
 
 # ---------------------------------------------------------------------------- clouds

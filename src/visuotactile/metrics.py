@@ -1,7 +1,7 @@
 """Geometric similarity of completions and ground truth.
 
 The measures of Watkins-Valls, Varley and Allen, "Multi-Modal Geometric Learning for Grasping
-and Manipulation" (ICRA 2019), Section V-B (REFERENCE.md section 7):
+and Manipulation" (ICRA 2019), Section V-B (docs/architecture.md, section 7):
 
 - :func:`jaccard` -- intersection over union of two occupancy grids (the 40^3 CNN output
   against the 40^3 truth);

@@ -1,7 +1,7 @@
 """Training a completion network: ``visuotactile train``.
 
 The schedule is the paper's (Watkins-Valls et al. 2019, Sec. III-B, after Varley et al. 2017;
-REFERENCE.md section 4): voxel-wise binary cross-entropy, Adam with default betas at the
+docs/architecture.md, section 4): voxel-wise binary cross-entropy, Adam with default betas at the
 architecture's learning rate (the paper's 1e-4 for its own network), batch 32, batches drawn
 at random *with replacement* and training counted in steps; every ``eval_every`` steps (the
 original's 100-batch "epoch") the network is scored on a fixed sample of each split
@@ -137,37 +137,44 @@ class _StepBatches(Sampler):
     batches the uninterrupted run would have, with no sampler state to save.
     """
 
-    def __init__(self, n: int, batch: int, seed: int, rank: int, start: int, steps: int):
-        self.n, self.batch, self.seed, self.rank = n, batch, seed, rank
-        self.start, self.steps = start, steps
-
     def __len__(self):
         return self.steps - self.start
+
+    def __init__(self, n: int, batch: int, seed: int, rank: int, start: int, steps: int,
+                 keyed: bool = False):
+        self.n, self.batch, self.seed, self.rank = n, batch, seed, rank
+        self.start, self.steps, self.keyed = start, steps, keyed
 
     def __iter__(self):
         for step in range(self.start + 1, self.steps + 1):
             rng = np.random.default_rng((self.seed, self.rank, step))
-            yield rng.integers(0, self.n, size=self.batch).tolist()
+            idx = rng.integers(0, self.n, size=self.batch).tolist()
+            if self.keyed:
+                # (index, step, rank, slot): a dataset that augments draws from this key, so
+                # its draws depend on neither DataLoader workers nor resumes
+                idx = [(i, step, self.rank, slot) for slot, i in enumerate(idx)]
+            yield idx
 
 
 def _open_splits(data, inputs: str, channels: str, touch_augment: bool, seed: int,
-                 mirror_augment: bool = False) -> dict:
+                 mirror_augment: bool = False, touch_drop: float = 0.0) -> dict:
     """``{split: Dataset}`` of the non-empty splits of a triplet file or a given mapping."""
     if isinstance(data, (str, os.PathLike)):
         path = Path(data)
         if not path.is_file():
             raise InputError(f"dataset {path} does not exist; build one with "
                              "'visuotactile dataset build ... --out FILE.h5'")
-        from .dataset.torch_dataset import TripletDataset
+        from .training_set import TripletDataset
 
         sets = {s: TripletDataset(path, s, inputs=inputs, channels=channels,
                                   touch_augment=touch_augment and s == "train",
-                                  mirror_augment=mirror_augment and s == "train", seed=seed)
+                                  mirror_augment=mirror_augment and s == "train", seed=seed,
+                                  touch_drop=touch_drop if s == "train" else 0.0)
                 for s in SPLITS}
         grid = sets["train"].config.get("grid", GRID_CONVENTION)
         if grid != GRID_CONVENTION:
             raise InputError(f"{path} was built on grid convention {grid}; the networks here "
-                             f"read {GRID_CONVENTION} (REFERENCE.md section 2)")
+                             f"read {GRID_CONVENTION} (docs/architecture.md, section 2)")
     else:
         sets = dict(data)
         unknown = set(sets) - set(SPLITS)
@@ -317,7 +324,7 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
           batch_size: int = 32, lr: float | None = None, schedule: str = "constant",
           eval_every: int | None = None,
           eval_batches: int = DEFAULT_EVAL_BATCHES, touch_augment: bool = False,
-          mirror_augment: bool = False, loss: str = "bce", seed: int = 0,
+          mirror_augment: bool = False, touch_drop: float = 0.0, loss: str = "bce", seed: int = 0,
           device=None, threads: int | None = None, workers: int | None = None,
           precision: str = "fp32", progress: bool | None = None, log=None) -> TrainResult:
     """Train a completion network, resuming an interrupted run of the same configuration.
@@ -354,8 +361,10 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
     eval_batches : int
         Batches of each split in the fixed evaluation sample.
     touch_augment : bool
-        Draw fresh Algorithm 1 touches for the training views at every access (triplet
-        files only).
+        Draw fresh touches for the training views at every access (triplet files only): new
+        Algorithm 1 touches, or a random subset of a view's recorded guarded moves.
+    touch_drop : float
+        With ``touch_augment``, the probability that a training view has no touch at all.
     mirror_augment : bool
         Map every training view by a random one of the grid's eight mirror symmetries at
         every access (triplet files only; :mod:`visuotactile.models.symmetry`).
@@ -431,7 +440,7 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
         return _train(data, Path(out), inputs, channels, arch, dict(hparams or {}), steps,
                       batch_size, lr, schedule, eval_every, eval_batches, touch_augment,
                       mirror_augment, loss, seed, dev, workers, precision, progress, log, rank,
-                      world)
+                      world, touch_drop)
     finally:
         if own_group:
             dist.destroy_process_group()
@@ -446,9 +455,11 @@ def _lr_at(step: int, steps: int, lr: float, schedule: str) -> float:
 
 def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, schedule,
            eval_every, eval_batches, touch_augment, mirror_augment, loss, seed, dev, workers,
-           precision, progress, log, rank, world):
+           precision, progress, log, rank, world, touch_drop=0.0):
     out_path, last_path, log_path = run_paths(out)
-    sets = _open_splits(data, inputs, channels, touch_augment, seed, mirror_augment)
+    if not 0.0 <= touch_drop <= 1.0:
+        raise InputError(f"touch_drop must be a probability in [0, 1]; got {touch_drop}")
+    sets = _open_splits(data, inputs, channels, touch_augment, seed, mirror_augment, touch_drop)
     holdout = next((s for s in ("holdout_mesh", "holdout_view") if s in sets), "train")
     if holdout == "train":
         log("no holdout split: the best checkpoint is chosen on the training views")
@@ -470,6 +481,8 @@ def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, sc
         config["precision"] = precision
     if loss != "bce":           # likewise
         config["loss"] = loss
+    if touch_drop:              # likewise
+        config["touch_drop"] = touch_drop
 
     # ---- resume: rank 0 reads the file and hands it to the others, who may not see it
     state = None
@@ -516,7 +529,9 @@ def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, sc
     pin = dev.type == "cuda"
     train_loader = DataLoader(sets["train"],
                               batch_sampler=_StepBatches(len(sets["train"]), per_rank, seed, rank,
-                                                         start, steps),
+                                                         start, steps,
+                                                         keyed=getattr(sets["train"],
+                                                                       "keyed_items", False)),
                               num_workers=workers, pin_memory=pin)
     eval_loaders = {}
     for split, ds in sets.items():
@@ -619,6 +634,7 @@ def run_cli(args) -> int:
                    eval_every=args.eval_every,
                    touch_augment=getattr(args, "touch_augment", False),
                    mirror_augment=getattr(args, "mirror_augment", False),
+                   touch_drop=getattr(args, "touch_drop", 0.0),
                    loss=getattr(args, "loss", "bce"), seed=args.seed,
                    device=args.device, threads=args.threads,
                    precision=getattr(args, "precision", "fp32"))

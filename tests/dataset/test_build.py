@@ -12,7 +12,7 @@ from visuotactile.errors import InputError
 from visuotactile.dataset.build import BuildConfig, assign_mesh_splits, build_dataset, mesh_specs
 from visuotactile.dataset.format import SPLIT_CODES
 from visuotactile.dataset.info import dataset_info
-from visuotactile.dataset.torch_dataset import TripletDataset
+from visuotactile.training_set import TripletDataset
 from visuotactile.models.symmetry import SYMMETRIES, apply_symmetry
 from visuotactile.grid import VoxelGrid, unpack
 

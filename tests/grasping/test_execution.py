@@ -4,9 +4,9 @@ import pytest
 import trimesh
 
 from visuotactile.errors import InputError
-from visuotactile.grasping.collision import ObjectCollider
+from visuotactile.hand.collision import ObjectCollider
 from visuotactile.grasping.execution import execute_grasp, grasp_errors
-from visuotactile.grasping.hand import BarrettHand, HandConfig, palm_pose_from_approach
+from visuotactile.hand.kinematics import BarrettHand, HandConfig, palm_pose_from_approach
 from visuotactile.grasping.planner import plan_grasps
 
 HAND = BarrettHand()

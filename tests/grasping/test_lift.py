@@ -6,9 +6,9 @@ import trimesh
 pytest.importorskip("mujoco")
 
 from visuotactile.errors import InputError  # noqa: E402
-from visuotactile.grasping.collision import ObjectCollider  # noqa: E402
+from visuotactile.hand.collision import ObjectCollider  # noqa: E402
 from visuotactile.grasping.execution import execute_grasp  # noqa: E402
-from visuotactile.grasping.hand import HandConfig, palm_pose_from_approach  # noqa: E402
+from visuotactile.hand.kinematics import HandConfig, palm_pose_from_approach  # noqa: E402
 from visuotactile.grasping.lift import convex_pieces, lift_test  # noqa: E402
 from visuotactile.grasping.planner import grasp_from_approach, plan_grasps  # noqa: E402
 

@@ -4,7 +4,7 @@ import pytest
 import trimesh
 
 from visuotactile.errors import InputError
-from visuotactile.grasping.collision import ObjectCollider
+from visuotactile.hand.collision import ObjectCollider
 from visuotactile.grasping.planner import fibonacci_sphere, grasp_from_approach, plan_grasps
 
 R = 0.045

@@ -1,4 +1,4 @@
-"""Varley et al. 2017's network, checked against the layer table of REFERENCE.md section 4."""
+"""Varley et al. 2017's network, checked against the layer table of docs/architecture.md, section 4."""
 import numpy as np
 import pytest
 import torch

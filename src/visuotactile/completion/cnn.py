@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..models.inputs import OFFSET_LAYOUTS
 from ..models.precision import predictor
 from ..models.symmetry import average_over_symmetries
 from .base import Completion, register
@@ -94,7 +95,7 @@ def _run(depth, tactile, grid, sw, model, surface, surface_options, use_touch: b
                         "the surface")
     channels = getattr(net, "channels", "merged")
     with sw("network"):
-        offsets = grid.point_offsets(depth) if channels == "offsets" else None
+        offsets = grid.point_offsets(depth) if channels in OFFSET_LAYOUTS else None
         x = network_input(net, depth_occ, tactile_occ, offsets)
         predict = predictor(net, precision)
         if symmetric:

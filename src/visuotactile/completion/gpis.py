@@ -1,7 +1,7 @@
 """The ``gpis`` baseline: a Gaussian process implicit surface through the points.
 
 Williams and Fitzgibbon 2006 ("Gaussian process implicit surfaces"), as Watkins-Valls et al.
-2019 ran it (Section V-A; REFERENCE.md section 6): normals of the depth cloud by PCA over
+2019 ran it (Section V-A; docs/architecture.md, section 6): normals of the depth cloud by PCA over
 KD-tree neighbourhoods, oriented towards the camera; normals of the touches pointing towards
 the camera origin; the depth cloud downsampled to M = 300 points and the touches appended;
 at every point a surface observation (0) and two more at +d (outside, +1) and -d (inside,

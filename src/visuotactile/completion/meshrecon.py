@@ -2,7 +2,7 @@
 
 Varley et al. 2017 ("Shape Completion Enabled Robotic Grasping", IROS), whose pipeline
 Watkins-Valls et al. 2019 reused, turned the 40^3 network output into a mesh with their
-Mesh_Reconstruction code (REFERENCE.md section 5):
+Mesh_Reconstruction code (docs/architecture.md, section 5):
 
 1. an upsampling factor ``res`` from the density of the observed cloud against the grid's;
 2. the completion as points: each 2x2x2 cell of voxel centres sampled ``res^3`` times,
@@ -32,7 +32,7 @@ from scipy.spatial import cKDTree
 
 from ..grid import VoxelGrid
 from .base import Stopwatch
-from .surface import _check, _surface, marching_cubes
+from .surface import check_probabilities, marching_cubes, register_surface
 
 __all__ = ["varley2017_surface", "lempitsky_smooth", "fill_column_gaps"]
 
@@ -147,7 +147,7 @@ def lempitsky_smooth(occupied: np.ndarray, iterations: int = 500, band: int = 3)
     return flat.reshape(shape)
 
 
-@_surface("varley2017")
+@register_surface("varley2017")
 def varley2017_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
                        level: float = 0.5, max_res: int = 4, iterations: int = 500,
                        stopwatch=None) -> trimesh.Trimesh:
@@ -175,7 +175,7 @@ def varley2017_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None,
     trimesh.Trimesh
     """
     sw = stopwatch or Stopwatch()
-    occ = _check(probabilities, grid, level) > level
+    occ = check_probabilities(probabilities, grid, level) > level
     observed = [p for p in (depth, tactile) if p is not None and len(p)]
     observed = np.vstack(observed) if observed else np.zeros((0, 3))
     with sw("points"):

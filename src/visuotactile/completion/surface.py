@@ -7,8 +7,9 @@ Three extractors, selected by name through :func:`extract_surface`:
     probabilities at 0.5: the plain baseline.
 ``"varley2017"``
     An approximation of the post-processing of Varley et al. 2017 ("Shape Completion
-    Enabled Robotic Grasping", the authors' Mesh_Reconstruction code; REFERENCE.md section
-    5), which Watkins-Valls et al. 2019 reused: see :mod:`.meshrecon`.
+    Enabled Robotic Grasping", the authors' Mesh_Reconstruction code; docs/architecture.md,
+    section 5), which Watkins-Valls et al. 2019 reused: see :mod:`.meshrecon` (registered
+    when :mod:`visuotactile.completion` is imported).
 ``"carved"`` (the default, ours)
     The probabilities are upsampled, eroded by the half voxel that the "voxel intersects the
     object" ground truth inflates every surface by (parts too thin to survive an erosion
@@ -37,7 +38,7 @@ from ..grid import VoxelGrid
 from .base import Stopwatch
 from .carving import depth_image, observation_bounds, touch_bounds
 
-__all__ = ["SURFACES", "extract_surface", "marching_cubes", "sample_implicit", "upsample_linear",
+__all__ = ["SURFACES", "register_surface", "check_probabilities", "extract_surface", "marching_cubes", "sample_implicit", "upsample_linear",
            "erode_thick", "umbrella_operator", "marching_cubes_surface",
            "carved_surface", "keep_large_components"]
 
@@ -48,7 +49,9 @@ CARVE_FLOOR = 0.2
 SURFACES: dict[str, Callable[..., trimesh.Trimesh]] = {}
 
 
-def _surface(name: str):
+def register_surface(name: str):
+    """Decorator: register a surface extractor ``(probabilities, grid, depth, tactile,
+    **options) -> trimesh.Trimesh`` under ``name`` in :data:`SURFACES`."""
     def deco(func):
         SURFACES[name] = func
         return func
@@ -273,7 +276,8 @@ def keep_large_components(occupied: np.ndarray, min_fraction: float, keep=None) 
     return wanted[labels]
 
 
-def _check(probabilities, grid: VoxelGrid, level: float) -> np.ndarray:
+def check_probabilities(probabilities, grid: VoxelGrid, level: float) -> np.ndarray:
+    """The probabilities as float32, checked against the grid's shape and the level."""
     prob = np.asarray(probabilities, dtype=np.float32)
     if prob.shape != grid.shape:
         raise InputError(f"probabilities must have shape {grid.shape}; got {prob.shape}")
@@ -282,15 +286,15 @@ def _check(probabilities, grid: VoxelGrid, level: float) -> np.ndarray:
     return prob
 
 
-@_surface("marching-cubes")
+@register_surface("marching-cubes")
 def marching_cubes_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
                            level: float = 0.5, stopwatch=None) -> trimesh.Trimesh:
     """Marching cubes on the 40^3 probabilities, nothing else (the plain baseline)."""
-    _check(probabilities, grid, level)
+    check_probabilities(probabilities, grid, level)
     return marching_cubes(probabilities, grid.origin + grid.voxel_size / 2.0, grid.voxel_size, level)
 
 
-@_surface("carved")
+@register_surface("carved")
 def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
                    level: float = 0.5, upsample: int = 2, order: int = 1, erode: float = 0.5,
                    slab: float = 0.5, touch_radius: float = 0.5, silhouette: bool = True,
@@ -338,7 +342,7 @@ def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
         Camera frame, metres.
     """
     sw = stopwatch or Stopwatch()
-    prob = _check(probabilities, grid, level)
+    prob = check_probabilities(probabilities, grid, level)
     if upsample < 1 or int(upsample) != upsample:
         raise InputError(f"upsample must be a positive integer; got {upsample}")
     u = int(upsample)
@@ -449,7 +453,3 @@ def extract_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None,
         raise InputError(f"unknown surface extractor {method!r}; expected one of "
                          f"{', '.join(sorted(SURFACES))}")
     return SURFACES[method](probabilities, grid, depth, tactile, **options)
-
-
-# The original post-processing lives in its own module; importing it registers it.
-from . import meshrecon  # noqa: E402,F401

@@ -1,11 +1,13 @@
 """Building triplet files: render views, voxelise them, simulate touch.
 
-This is the data pipeline of Varley et al. 2017 and Watkins-Valls et al. 2019 (REFERENCE.md
-sections 1-3): every mesh is posed in the paper's grid of orientations 1 m in front of a
-simulated Kinect, each view's depth cloud places a camera-aligned 40^3 grid, the mesh is
-voxelised solid on that same grid, Algorithm 1 touches the ground truth from behind, and
-the view is kept only if its depth fills at least 100 voxels of which at least 80 % lie
-inside the truth.
+This is the data pipeline of Varley et al. 2017 and Watkins-Valls et al. 2019: every mesh
+is posed in the paper's grid of orientations in front of a simulated Kinect (1 m away, or
+at a distance drawn from ``--distance``), each view's depth cloud places a camera-aligned
+40^3 grid, the mesh is voxelised solid on that same grid, the view is kept only if its depth
+fills at least 100 voxels of which at least 80 % lie inside the truth, and the object is
+touched from behind by Algorithm 1 or by guarded moves of the simulated hand
+(``--touch-model``).  One view is simulated by :func:`visuotactile.simulation.simulate_view`,
+as in the benchmarks.
 
 The unit of work is a mesh.  Workers process meshes independently, each result is saved
 atomically as a part file in ``OUT.parts/``, and the final HDF5 file is assembled from the
@@ -32,16 +34,16 @@ from .. import __version__
 from ..errors import InputError
 from ..grid import ANCHOR, FILL_FRACTION, GRID_DIM, VoxelGrid, pack
 from ..io import atomic_write
-from ..voxelize import TRUTH_VOXELISER, solid_occupancy
-from .format import FORMAT_VERSION, SPLIT_CODES, pad_offsets, write_offsets
+from ..simulation import (MIN_DEPTH_VOXELS, MIN_INSIDE_FRACTION, TOUCH_MODEL_CODES,
+                          ObjectScene, SensingConfig, simulate_view)
+from ..voxelize import TRUTH_VOXELISER
+from .format import FORMAT_VERSION, SPLIT_CODES, pad_offsets, pad_touches, write_offsets
 
 log = logging.getLogger(__name__)
 
 __all__ = ["BuildConfig", "MeshSpec", "mesh_specs", "build_dataset", "process_mesh",
            "assign_mesh_splits", "run_cli"]
 
-MIN_DEPTH_VOXELS = 100
-MIN_INSIDE_FRACTION = 0.8
 STAGES = ("load", "render", "voxelize", "touch")
 
 
@@ -69,6 +71,10 @@ class BuildConfig:
     seed: int = 0
     noise: str = "none"
     touches: int = 40
+    touch_model: str = "algorithm1"
+    moves: list = field(default_factory=lambda: [0, 10])
+    contact_error: float = 0.0
+    distance: list = field(default_factory=lambda: [1.0, 1.0])
     min_depth_voxels: int = MIN_DEPTH_VOXELS
     min_inside_fraction: float = MIN_INSIDE_FRACTION
     grid: dict = field(default_factory=lambda: {"dim": GRID_DIM, "anchor": list(ANCHOR),
@@ -77,6 +83,12 @@ class BuildConfig:
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), sort_keys=True)
+
+    def sensing(self) -> SensingConfig:
+        """How each view is sensed (checks the values)."""
+        return SensingConfig(noise=self.noise, touch_model=self.touch_model,
+                             touches=self.touches, moves=tuple(self.moves),
+                             contact_error=self.contact_error, distance=tuple(self.distance))
 
 
 # ----------------------------------------------------------------------------- sources
@@ -180,11 +192,7 @@ def process_mesh(spec: MeshSpec, config: BuildConfig, mesh_split: int, mesh_seed
         ``status`` ("ok" or "skipped: reason"), per-view arrays (see
         :mod:`visuotactile.dataset.format`), ``n_rendered`` and per-stage seconds ``timing``.
     """
-    import trimesh
-
-    from ..sensing.camera import Camera, object_pose, render_depth
-    from ..sensing.noise import KinectNoise
-    from ..sensing.touch import algorithm1
+    from ..sensing.camera import Camera
 
     timing = dict.fromkeys(STAGES, 0.0)
     t0 = time.perf_counter()
@@ -197,8 +205,8 @@ def process_mesh(spec: MeshSpec, config: BuildConfig, mesh_split: int, mesh_seed
                 "timing": timing, "n_rendered": 0}
     timing["load"] += time.perf_counter() - t0
 
-    camera = Camera()
-    noise = KinectNoise() if config.noise == "kinect" else None
+    scene = ObjectScene(spec.name, mesh, Camera())
+    sensing = config.sensing()
     rng = np.random.default_rng(mesh_seed)
     rpys, view_idx = _view_orientations(config, rng, kind)
     n_views = len(rpys)
@@ -209,61 +217,54 @@ def process_mesh(spec: MeshSpec, config: BuildConfig, mesh_split: int, mesh_seed
         view_split[rng.permutation(n_views)[:k]] = SPLIT_CODES["holdout_view"]
     view_seeds = rng.integers(0, 2**63 - 1, size=(n_views, 2))
 
-    rows = {k: [] for k in ("depth", "tactile", "truth", "touch_points", "split", "view_index",
-                            "rpy", "object_to_camera", "grid_center", "voxel_size",
-                            "depth_offsets")}
+    rows = {k: [] for k in ("depth", "tactile", "truth", "touch_points", "touch_move",
+                            "touch_model", "distance", "split", "view_index", "rpy",
+                            "object_to_camera", "grid_center", "voxel_size", "depth_offsets")}
     for i in range(n_views):
-        pose = object_pose(rpys[i], camera)
-        t = time.perf_counter()
-        pts = render_depth(mesh, camera, noise=noise, seed=int(view_seeds[i, 0]), pose=pose)
-        timing["render"] += time.perf_counter() - t
-        if len(pts) < 2:
+        # The per-view draws of a distance range or a mixed model have their own stream,
+        # so a build without them is the same as before they existed.
+        v = simulate_view(scene, rpys[i], sensing, render_seed=int(view_seeds[i, 0]),
+                          touch_seed=int(view_seeds[i, 1]),
+                          choice_seed=[int(view_seeds[i, 0]), 0xC401], view=int(view_idx[i]),
+                          min_depth_voxels=config.min_depth_voxels,
+                          min_inside_fraction=config.min_inside_fraction, timing=timing)
+        if v is None:
             continue
-        t = time.perf_counter()
-        try:
-            grid = VoxelGrid.from_points(pts)
-        except InputError:
-            continue
-        depth = grid.voxelize(pts)
-        if depth.sum() < config.min_depth_voxels:
-            timing["voxelize"] += time.perf_counter() - t
-            continue
-        posed = trimesh.Trimesh(mesh.vertices @ pose[:3, :3].T + pose[:3, 3], mesh.faces,
-                                process=False)
-        truth = solid_occupancy(posed, grid)
-        timing["voxelize"] += time.perf_counter() - t
-        if (depth & truth).sum() < config.min_inside_fraction * depth.sum():
-            continue
-        t = time.perf_counter()
-        touch = algorithm1(truth, grid, n=config.touches, seed=int(view_seeds[i, 1]))
-        tactile = grid.voxelize(touch)
-        padded = np.full((config.touches, 3), np.nan, dtype=np.float32)
-        padded[:len(touch)] = touch
-        timing["touch"] += time.perf_counter() - t
-        rows["depth"].append(pack(depth))
-        rows["tactile"].append(pack(tactile))
-        rows["truth"].append(pack(truth))
-        rows["touch_points"].append(padded)
+        grid, pts, touch = v.grid, v.observation.depth, v.observation.tactile
+        rows["depth"].append(pack(v.depth_occupancy))
+        rows["tactile"].append(pack(grid.voxelize(touch)))
+        rows["truth"].append(pack(v.truth))
+        rows["touch_points"].append(touch.astype(np.float32))
+        rows["touch_move"].append(v.touch_moves)
+        rows["touch_model"].append(TOUCH_MODEL_CODES[v.touch_model])
+        rows["distance"].append(v.observation.meta["distance"])
         rows["split"].append(view_split[i])
         rows["view_index"].append(view_idx[i])
         rows["rpy"].append(rpys[i].astype(np.float32))
-        rows["object_to_camera"].append(pose)
+        rows["object_to_camera"].append(v.observation.object_to_camera)
         rows["grid_center"].append(grid.center)
         rows["voxel_size"].append(grid.voxel_size)
         # where in its voxel the camera saw the surface, for the "offsets" input layout
-        rows["depth_offsets"].append(grid.point_offsets(pts)[:, depth].T.astype(np.float16))
+        rows["depth_offsets"].append(grid.point_offsets(pts)[:, v.depth_occupancy].T
+                                     .astype(np.float16))
 
     n_kept = len(rows["depth"])
     out = {"status": "ok" if n_kept else "skipped: no view passed the filter (>= "
            f"{config.min_depth_voxels} depth voxels, >= {config.min_inside_fraction:.0%} inside)",
            "timing": timing, "n_rendered": n_views}
-    dtypes = {"split": np.uint8, "view_index": np.int32, "voxel_size": np.float64}
+    dtypes = {"split": np.uint8, "view_index": np.int32, "voxel_size": np.float64,
+              "touch_model": np.uint8, "distance": np.float64}
     offsets = rows.pop("depth_offsets")
+    touch_points, touch_move = rows.pop("touch_points"), rows.pop("touch_move")
     for k, v in rows.items():
         if v:
             out[k] = np.asarray(v, dtype=dtypes.get(k))
     if offsets:
         out["depth_offsets"] = pad_offsets(offsets)
+    if touch_points:
+        # Algorithm 1's rows keep their width of --touches, so such builds stay as before
+        out["touch_points"], out["touch_move"] = pad_touches(touch_points, touch_move,
+                                                             width=config.touches)
     return out
 
 
@@ -295,26 +296,33 @@ def _load_part(parts: Path, index: int):
     return meta
 
 
+_DTYPES = {"touch_model": np.uint8, "view_index": np.int32, "split": np.uint8}
+
+
 def _assemble(out: Path, parts: Path, specs, mesh_splits, config: BuildConfig) -> dict:
     import h5py
 
     from ..sensing.camera import Camera
 
     results = [_load_part(parts, i) for i in range(len(specs))]
-    fields = ("depth", "tactile", "truth", "touch_points", "split", "view_index", "rpy",
-              "object_to_camera", "grid_center", "voxel_size")
+    fields = ("depth", "tactile", "truth", "split", "view_index", "rpy",
+              "object_to_camera", "grid_center", "voxel_size", "touch_model", "distance")
     cols = {k: [] for k in fields}
-    mesh_index, offsets = [], []
+    mesh_index, offsets, touch_points, touch_move = [], [], [], []
     for i, r in enumerate(results):
         if "depth" in r:
             for k in fields:
                 cols[k].append(r[k])
             mesh_index.append(np.full(len(r["depth"]), i, dtype=np.int32))
             offsets.append(r.get("depth_offsets"))
+            touch_points.extend(r["touch_points"])
+            touch_move.extend(r["touch_move"])
+    # every view's contacts, NaN-padded to the widest view (at least --touches wide)
+    touch_points, touch_move = pad_touches(touch_points, touch_move, width=config.touches)
     # parts written before the offsets existed have none: the file then has none either
     with_offsets = bool(offsets) and all(o is not None for o in offsets)
     empty = {"depth": (0, 8000), "tactile": (0, 8000), "truth": (0, 8000),
-             "touch_points": (0, config.touches, 3), "rpy": (0, 3),
+             "rpy": (0, 3),
              "object_to_camera": (0, 4, 4), "grid_center": (0, 3)}
     tmp = out.with_name(f".{out.name}.tmp")
     with h5py.File(tmp, "w", track_order=True) as f:
@@ -324,7 +332,8 @@ def _assemble(out: Path, parts: Path, specs, mesh_splits, config: BuildConfig) -
         f.attrs["package_version"] = __version__
         g = f.create_group("views")
         for k in fields:
-            arr = np.concatenate(cols[k]) if cols[k] else np.zeros(empty.get(k, (0,)))
+            arr = np.concatenate(cols[k]) if cols[k] else np.zeros(empty.get(k, (0,)),
+                                                                   dtype=_DTYPES.get(k))
             if k in ("depth", "tactile", "truth"):
                 arr = arr.astype(np.uint8)
                 g.create_dataset(k, data=arr, chunks=(max(1, min(64, len(arr))), 8000) if len(arr) else None,
@@ -333,6 +342,8 @@ def _assemble(out: Path, parts: Path, specs, mesh_splits, config: BuildConfig) -
                 g.create_dataset(k, data=arr)
         g.create_dataset("mesh_index", data=np.concatenate(mesh_index) if mesh_index
                          else np.zeros(0, dtype=np.int32))
+        g.create_dataset("touch_points", data=touch_points)
+        g.create_dataset("touch_move", data=touch_move)
         if with_offsets:
             write_offsets(g, [row for part in offsets for row in part])
         m = f.create_group("meshes")
@@ -458,9 +469,16 @@ def run_cli(args) -> int:
         raise InputError(f"--views-per-mesh must be at least 1; got {args.views_per_mesh}")
     if not 0.0 <= args.holdout_views < 1.0:
         raise InputError(f"--holdout-views must be in [0, 1); got {args.holdout_views}")
+    from ..simulation import parse_range
+
     config = BuildConfig(source=source, views_per_mesh=args.views_per_mesh,
                          holdout_meshes=args.holdout_meshes, holdout_views=args.holdout_views,
-                         seed=args.seed, noise=args.noise, touches=args.touches)
+                         seed=args.seed, noise=args.noise, touches=args.touches,
+                         touch_model=args.touch_model,
+                         moves=list(parse_range(args.moves, int, "--moves")),
+                         contact_error=args.contact_error,
+                         distance=list(parse_range(args.distance, float, "--distance")))
+    config.sensing()  # every value checked before anything is written
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
     s = build_dataset(specs, args.out, config, workers=args.workers)
     print(f"wrote {args.out}: {s['n_views']} views of {len(specs) - len(s['skipped'])} meshes "

@@ -7,6 +7,10 @@ Layout (format version 1)::
     /views/tactile         uint8 [N, 8000]   packed touch occupancy (Algorithm 1)
     /views/truth           uint8 [N, 8000]   packed solid ground truth
     /views/touch_points    float32 [N, T, 3] camera-frame contacts, NaN-padded to T
+    /views/touch_move      int16 [N, T]      the guarded move (hand) or probe (Algorithm 1)
+                                             of each contact, -1 for padding
+    /views/touch_model     uint8 [N]         0 Algorithm 1, 1 guarded moves of the hand
+    /views/distance        float64 [N]       camera-to-object distance, metres
     /views/split           uint8 [N]         0 train, 1 holdout_view, 2 holdout_mesh
     /views/mesh_index      int32 [N]         row of /meshes
     /views/view_index      int32 [N]         index into the paper's 726 orientations (-1: other)
@@ -22,6 +26,8 @@ Layout (format version 1)::
     /meshes/status         str [M]           "ok" or "skipped: <reason>"
     /meshes/n_views        int32 [M]         views kept after the paper's filter
 
+Files built before the hand touch model existed lack ``touch_move``, ``touch_model`` and
+``distance``; their views are Algorithm 1's at 1 m (:func:`read_touch_model`).
 The camera intrinsics are the same for every view and live in the root's ``camera`` attribute.
 The ``config`` attribute is the build's :class:`~visuotactile.dataset.build.BuildConfig`;
 its ``truth`` key names the rule that voxelised ``/views/truth`` (``"exact"``; read as
@@ -38,7 +44,7 @@ from ..grid import VoxelGrid, unpack
 
 __all__ = ["FORMAT_VERSION", "SPLITS", "SPLIT_CODES", "open_dataset", "read_config",
            "mesh_names_by_split", "split_rows", "view_grid", "pad_offsets", "write_offsets",
-           "read_offsets", "dense_offsets"]
+           "read_offsets", "dense_offsets", "pad_touches", "read_touch_model", "TOUCH_MODELS_OF_CODE"]
 
 FORMAT_VERSION = 1
 #: split names in code order
@@ -82,6 +88,7 @@ def read_config(f) -> dict:
     """
     def fill(config):
         config.setdefault("truth", "lattice")
+        config.setdefault("touch_model", "algorithm1")
         for source in config.get("sources", []):
             fill(source)
         return config
@@ -122,6 +129,59 @@ def view_grid(f, row: int) -> VoxelGrid:
 def read_grids(f, row: int) -> dict:
     """The unpacked depth, tactile and truth grids of one view."""
     return {k: unpack(f[f"views/{k}"][row]) for k in GRID_FIELDS}
+
+
+# ----------------------------------------------------------------------------- touches
+#: touch model of each code of ``/views/touch_model``
+TOUCH_MODELS_OF_CODE = ("algorithm1", "hand")
+
+
+def pad_touches(points, moves, width: int = 0):
+    """Stack per-view contacts ``(K_i, 3)`` and their moves ``(K_i,)`` into padded arrays.
+
+    Rows may be NaN-padded already (their padding is dropped first).
+
+    Returns
+    -------
+    points : (N, T, 3) float32
+        NaN-padded; T is the most contacts of a view, and at least ``width``.
+    moves : (N, T) int16
+        -1 where padded.
+    """
+    pts = [np.asarray(p, dtype=np.float32).reshape(-1, 3) for p in points]
+    mvs = [np.asarray(m, dtype=np.int64).reshape(-1) for m in moves]
+    keep = [~np.isnan(p[:, 0]) for p in pts]
+    t = max([int(k.sum()) for k in keep] + [int(width)])
+    out_p = np.full((len(pts), t, 3), np.nan, dtype=np.float32)
+    out_m = np.full((len(pts), t), -1, dtype=np.int16)
+    for i, (p, m, k) in enumerate(zip(pts, mvs, keep)):
+        n = int(k.sum())
+        out_p[i, :n] = p[k]
+        out_m[i, :n] = m[k[:len(m)]] if len(m) else np.arange(n)
+    return out_p, out_m
+
+
+def read_touch_model(f, rows=None) -> tuple:
+    """Per-view touch model codes and contact moves of an open triplet file.
+
+    Returns
+    -------
+    codes : (N,) uint8
+        :data:`TOUCH_MODELS_OF_CODE` index of each view (0, Algorithm 1, for older files).
+    moves : (N, T) int16
+        Move (hand) or probe (Algorithm 1) of each stored contact, -1 for padding; in older
+        files each contact is its own probe.
+    """
+    g = f["views"]
+    rows = np.arange(len(g["split"])) if rows is None else np.asarray(rows)
+    if "touch_model" in g:
+        if not len(rows):
+            return np.zeros(0, np.uint8), np.zeros((0, g["touch_move"].shape[1]), np.int16)
+        return g["touch_model"][rows], g["touch_move"][rows]
+    pts = g["touch_points"][rows] if len(rows) else np.zeros((0,) + g["touch_points"].shape[1:])
+    valid = ~np.isnan(pts[..., 0])
+    moves = np.where(valid, np.arange(pts.shape[1])[None], -1).astype(np.int16)
+    return np.zeros(len(rows), np.uint8), moves
 
 
 # ----------------------------------------------------------------------------- offsets

@@ -5,7 +5,8 @@ import json
 
 import numpy as np
 
-from .format import SPLITS, SPLIT_CODES, open_dataset, read_config
+from .format import (SPLITS, SPLIT_CODES, TOUCH_MODELS_OF_CODE, open_dataset, read_config,
+                     read_touch_model)
 
 __all__ = ["dataset_info", "format_info", "run_cli"]
 
@@ -24,7 +25,9 @@ def dataset_info(path) -> dict:
         ``config``, ``n_views``, ``meshes`` (total, ok, skipped with reasons) and, per split,
         ``n_views``, ``n_meshes`` and mean/min/max occupied voxels of depth, touch and truth;
         ``depth_offsets``: whether the file records the depth points' sub-voxel offsets
-        (needed by the ``"offsets"`` channel layout).
+        (needed by the offset channel layouts); ``touch``: views and mean contacts per touch
+        model (and guarded moves per view of the hand's); ``distance_m``: the range of
+        camera distances.
     """
     with open_dataset(path) as f:
         config = read_config(f)
@@ -35,6 +38,8 @@ def dataset_info(path) -> dict:
         names = [s.decode() if isinstance(s, bytes) else s for s in f["meshes/name"][:]]
         n_rendered = int(f["meshes/n_rendered"][:].sum())
         has_offsets = "depth_offsets" in f["views"]
+        codes, moves = read_touch_model(f)
+        distance = f["views/distance"][:] if "distance" in f["views"] else np.ones(len(split))
     splits = {}
     for name in SPLITS:
         rows = split == SPLIT_CODES[name]
@@ -48,7 +53,27 @@ def dataset_info(path) -> dict:
     return {"path": str(path), "config": config, "n_views": int(len(split)),
             "n_rendered": n_rendered,
             "meshes": {"total": len(names), "ok": len(names) - len(skipped), "skipped": skipped},
-            "splits": splits, "depth_offsets": has_offsets}
+            "splits": splits, "depth_offsets": has_offsets,
+            "touch": _touch_summary(codes, moves), "distance_m": _range(distance)}
+
+
+def _range(x) -> dict | None:
+    return {"min": float(x.min()), "max": float(x.max())} if len(x) else None
+
+
+def _touch_summary(codes, moves) -> dict:
+    # views and mean contacts per touch model, and the guarded moves of the hand's views
+    out = {}
+    for code, name in enumerate(TOUCH_MODELS_OF_CODE):
+        rows = codes == code
+        if not rows.any():
+            continue
+        entry = {"n_views": int(rows.sum()),
+                 "contacts_per_view": float((moves[rows] >= 0).sum(axis=1).mean())}
+        if name == "hand":
+            entry["moves_per_view"] = float(moves[rows].max(axis=1, initial=-1).mean() + 1)
+        out[name] = entry
+    return out
 
 
 def format_info(info: dict) -> str:
@@ -66,6 +91,17 @@ def format_info(info: dict) -> str:
         lines.append(f"skipped {n}: {s}")
     lines.append("depth offsets: " + ("recorded" if info.get("depth_offsets") else
                                       "not recorded (rebuild to train --channels offsets)"))
+    touch = []
+    for name, e in info.get("touch", {}).items():
+        t = f"{name} {e['n_views']} views, {e['contacts_per_view']:.1f} contacts"
+        if "moves_per_view" in e:
+            t += f" from {e['moves_per_view']:.1f} guarded moves"
+        touch.append(t + " per view")
+    if touch:
+        lines.append("touch: " + "; ".join(touch))
+    if info.get("distance_m"):
+        d = info["distance_m"]
+        lines.append(f"camera distance: {d['min']:.2f} to {d['max']:.2f} m")
     lines.append("config: " + json.dumps(info["config"], sort_keys=True))
     return "\n".join(lines)
 

@@ -14,11 +14,12 @@ import numpy as np
 
 from .. import __version__
 from ..errors import InputError
-from .format import FORMAT_VERSION, open_dataset, read_config, write_offsets
+from .format import (FORMAT_VERSION, open_dataset, pad_touches, read_config, read_touch_model,
+                     write_offsets)
 
 __all__ = ["merge_datasets", "run_cli"]
 
-VIEW_FIELDS = ("depth", "tactile", "truth", "touch_points", "split", "view_index", "rpy",
+VIEW_FIELDS = ("depth", "tactile", "truth", "split", "view_index", "rpy",
                "object_to_camera", "grid_center", "voxel_size", "mesh_index")
 MESH_FIELDS = ("name", "status", "split", "n_views", "n_rendered")
 
@@ -48,9 +49,17 @@ def merge_datasets(inputs, out) -> dict:
     views = {k: [] for k in VIEW_FIELDS}
     meshes = {k: [] for k in MESH_FIELDS}
     configs, offset, depth_offsets = [], 0, []
+    touch_points, touch_move, touch_model, distance = [], [], [], []
     for p in inputs:
         with open_dataset(p) as f:
             configs.append(read_config(f))
+            # each source keeps its own touch model per view (older files: Algorithm 1, 1 m)
+            codes, moves = read_touch_model(f)
+            touch_model.append(codes)
+            touch_move.extend(moves)
+            touch_points.extend(f["views/touch_points"][()])
+            distance.append(f["views/distance"][()] if "distance" in f["views"]
+                            else np.ones(len(codes)))
             camera = f.attrs["camera"]
             for k in VIEW_FIELDS:
                 arr = f[f"views/{k}"][()]
@@ -71,8 +80,10 @@ def merge_datasets(inputs, out) -> dict:
     names = np.concatenate(meshes["name"])
     if len(set(names.tolist())) != len(names):
         raise InputError("inputs share mesh names; merge files built from different meshes")
+    models = sorted({c.get("touch_model", "algorithm1") for c in configs})
     config = {"merged": [str(p) for p in inputs], "sources": configs, "touches": touches.pop(),
-              "truth": truths.pop()}
+              "truth": truths.pop(),
+              "touch_model": models[0] if len(models) == 1 else "mixed"}
     tmp = out.with_name(f".{out.name}.tmp")
     with h5py.File(tmp, "w", track_order=True) as f:
         f.attrs["format_version"] = FORMAT_VERSION
@@ -87,6 +98,11 @@ def merge_datasets(inputs, out) -> dict:
                                  compression="lzf")
             else:
                 g.create_dataset(k, data=arr)
+        points, moves = pad_touches(touch_points, touch_move, width=config["touches"])
+        g.create_dataset("touch_points", data=points)
+        g.create_dataset("touch_move", data=moves)
+        g.create_dataset("touch_model", data=np.concatenate(touch_model).astype(np.uint8))
+        g.create_dataset("distance", data=np.concatenate(distance).astype(np.float64))
         if all(o is not None for o in depth_offsets):   # only if every input has them
             write_offsets(g, [row for part in depth_offsets for row in part])
         m = f.create_group("meshes")

@@ -1,7 +1,9 @@
 """The paper's completion comparison: Tables I (Jaccard), II (Hausdorff) and V (time).
 
 Watkins-Valls et al. 2019, Section VI: every method completes the same simulated views
-(a depth cloud plus Algorithm 1 touches, or guarded-move touches of a simulated hand), and
+(:mod:`visuotactile.simulation`: a depth cloud, clean or with Kinect noise, plus Algorithm 1
+touches or the contacts of guarded moves of the simulated hand; ``--protocol live`` is the
+paper's *Holdout (Live)* column), and
 each completion is scored against the true mesh: the 40^3 Jaccard of the occupancy, the
 Jaccard of both meshes voxelised on one 80^3 grid, the Meshlab-style mean symmetric
 Hausdorff distance, and the wall time from clouds to mesh.  ``visuotactile evaluate`` runs
@@ -13,101 +15,22 @@ import json
 import statistics
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
 import numpy as np
 
 from ..errors import InputError
-from ..grid import VoxelGrid
-from ..sensing.observation import Observation
+from ..io import write_json_atomic, write_text_atomic
+from ..simulation import (PROTOCOLS, ObjectScene, SimulatedView, protocol_sensing,
+                          simulate_views, with_moves)
 
 __all__ = ["SimulatedView", "simulate_views", "score_completion", "evaluate_objects",
-           "summarize", "markdown_table", "write_json", "write_text", "parse_methods",
-           "run_cli", "ALL_METHODS"]
+           "summarize", "markdown_table", "touch_curve_table", "write_json", "write_text",
+           "parse_methods", "parse_moves", "run_cli", "ALL_METHODS"]
 
 ALL_METHODS = ("cnn", "depth-cnn", "partial", "convex-hull", "gpis")
 METRICS = ("jaccard_40", "jaccard_80", "hausdorff_mm", "chamfer_mm")
-
-
-@dataclass
-class SimulatedView:
-    """One simulated view of a known object, and its ground truth on the view's grid."""
-
-    name: str
-    view: int
-    observation: Observation
-    grid: VoxelGrid
-    truth: np.ndarray            # (40, 40, 40) bool
-    truth_mesh: object           # trimesh.Trimesh in the camera frame
-
-
-def simulate_views(name, mesh, n_views: int, seed=0, noise: str = "none",
-                   touch: str = "algorithm1", n_touches: int = 40, max_tries: int = 60):
-    """Simulated views of one mesh that pass the paper's filter.
-
-    Orientations are drawn from the paper's 726 in a seeded order and kept until
-    ``n_views`` pass the dataset filter (>= 100 depth voxels, >= 80 % inside the truth).
-
-    Parameters
-    ----------
-    name : str
-    mesh : trimesh.Trimesh
-        The object, centred, in its own frame.
-    n_views : int
-    seed : int
-    noise : {"none", "kinect"}
-    touch : {"algorithm1", "hand"}
-        Algorithm 1 on the truth grid, or guarded moves of the simulated Barrett hand.
-    n_touches : int
-        Algorithm 1's probe count.
-
-    Returns
-    -------
-    list of SimulatedView
-    """
-    import trimesh
-
-    from ..dataset.build import MIN_DEPTH_VOXELS, MIN_INSIDE_FRACTION
-    from ..sensing.camera import Camera, object_pose, render_depth, view_orientations
-    from ..sensing.noise import KinectNoise
-    from ..sensing.touch import algorithm1
-    from ..voxelize import solid_occupancy
-
-    if noise not in ("none", "kinect"):
-        raise InputError(f"noise must be 'none' or 'kinect'; got {noise!r}")
-    if touch not in ("algorithm1", "hand"):
-        raise InputError(f"touch must be 'algorithm1' or 'hand'; got {touch!r}")
-    camera = Camera()
-    rng = np.random.default_rng([seed, 0xE7A1])
-    orientations = view_orientations()
-    order = rng.permutation(len(orientations))[:max_tries]
-    views = []
-    for k, vi in enumerate(order):
-        if len(views) == n_views:
-            break
-        pose = object_pose(orientations[vi], camera)
-        depth = render_depth(mesh, camera, pose=pose, seed=int(rng.integers(2**31)),
-                             noise=KinectNoise() if noise == "kinect" else None)
-        if len(depth) < 10:
-            continue
-        grid = VoxelGrid.from_points(depth)
-        posed = trimesh.Trimesh(mesh.vertices @ pose[:3, :3].T + pose[:3, 3], mesh.faces,
-                                process=False)
-        truth = solid_occupancy(posed, grid)
-        occ = grid.voxelize(depth)
-        if occ.sum() < MIN_DEPTH_VOXELS or (occ & truth).sum() < MIN_INSIDE_FRACTION * occ.sum():
-            continue
-        if touch == "hand":
-            from ..sensing.guarded_touch import guarded_touch
-            tactile = guarded_touch(posed, seed=int(rng.integers(2**31)))
-        else:
-            tactile = algorithm1(truth, grid, n=n_touches, seed=int(rng.integers(2**31)))
-        obs = Observation(depth=depth, tactile=tactile, object_to_camera=pose,
-                          meta={"mesh": name, "view": int(vi), "rpy": orientations[vi].tolist()})
-        views.append(SimulatedView(name, int(vi), obs, grid, truth, posed))
-    return views
 
 
 def score_completion(completion, view: SimulatedView, seed=0) -> dict:
@@ -149,7 +72,9 @@ def _split_of(name: str, split_lookup: dict) -> str:
 def evaluate_objects(objects, views: int = 3, seed: int = 0, methods=ALL_METHODS,
                      noise: str = "none", touch: str = "algorithm1", split_lookup=None,
                      progress: Optional[bool] = None, keep_completions: bool = False,
-                     method_options: Optional[dict] = None, done=None, on_case=None) -> dict:
+                     method_options: Optional[dict] = None, done=None, on_case=None,
+                     protocol: Optional[str] = None, moves=None,
+                     contact_error: float = 0.003) -> dict:
     """Complete simulated views of objects with every method and score them.
 
     Parameters
@@ -161,7 +86,15 @@ def evaluate_objects(objects, views: int = 3, seed: int = 0, methods=ALL_METHODS
     seed : int
     methods : sequence of str
     noise, touch : str
-        See :func:`simulate_views`.
+        Depth noise (``"none"``, ``"kinect"``) and touch model (``"algorithm1"``, ``"hand"``).
+    protocol : {"clean", "noisy", "hand", "live"}, optional
+        Sets ``noise`` and ``touch`` together (:data:`visuotactile.simulation.PROTOCOLS`).
+    moves : int or sequence of int, optional
+        Guarded moves per view of the hand (default 6, the paper's).  Several values give a
+        touch curve: each view is simulated once with the most moves and completed with the
+        contacts of its first ``k`` moves for every ``k``; every case records its ``moves``.
+    contact_error : float
+        The hand's contact-localisation error, metres.
     split_lookup : dict, optional
         Mesh name -> split label (e.g. the shipped model's ``train_mesh`` and
         ``holdout_mesh``); others are labelled ``unseen_mesh``.
@@ -172,8 +105,8 @@ def evaluate_objects(objects, views: int = 3, seed: int = 0, methods=ALL_METHODS
     method_options : dict, optional
         Method name -> keyword options for :func:`visuotactile.completion.complete`.
     done : dict, optional
-        ``(mesh, view, method) -> case`` already computed (an interrupted run's, see
-        :mod:`.resume`); they are reused, not recomputed (nor kept for the figures).
+        ``(mesh, view, method, moves) -> case`` already computed (an interrupted run's, see
+        :mod:`visuotactile.resume`); they are reused, not recomputed (nor kept for the figures).
     on_case : callable, optional
         Called with the list of cases after every view, e.g. to save them for resuming.
 
@@ -196,37 +129,71 @@ def evaluate_objects(objects, views: int = 3, seed: int = 0, methods=ALL_METHODS
     method_options = method_options or {}
     done = dict(done or {})
     objects = list(objects)
+    if protocol is not None:
+        if protocol not in PROTOCOLS:
+            raise InputError(f"unknown protocol {protocol!r}; expected one of "
+                             f"{', '.join(PROTOCOLS)}")
+        noise, touch = PROTOCOLS[protocol]
+    # one number is the moves of every view; a list is a touch curve
+    several = moves is not None and np.ndim(moves) > 0
+    curve = sorted({int(k) for k in np.atleast_1d(moves)}) if several else None
+    if moves is not None and not several and int(moves) < 0:
+        raise InputError(f"moves must be a non-negative integer; got {moves}")
+    if curve is not None and (not curve or curve[0] < 0):
+        raise InputError(f"moves must be non-negative integers; got {moves}")
+    if curve is not None and touch != "hand":
+        raise InputError("moves count guarded moves of the hand: use them with --protocol "
+                         "hand or live (or --touch hand)")
+    n_moves = curve[-1] if curve else (int(moves) if moves is not None else 6)
+    sensing = protocol_sensing(None, noise, touch, moves=n_moves, contact_error=contact_error)
+    levels = curve if curve is not None else [None]
     if progress is None:
         progress = sys.stderr.isatty()
     cases, kept_views, kept = [], [], {}
     bar = tqdm(total=len(objects), unit="mesh", disable=not progress, desc="evaluate")
     for oi, (name, mesh) in enumerate(objects):
-        for view in simulate_views(name, mesh, views, seed=[seed, oi], noise=noise, touch=touch):
-            if keep_completions:
-                kept_views.append(view)
-            obs = view.observation
-            for method in methods:
-                key = (name, view.view, method)
-                if key in done:
-                    cases.append(done[key])
-                    continue
-                touches = None if method == "depth-cnn" else obs.tactile
-                c = complete(obs.depth, touches, method=method, **method_options.get(method, {}))
-                row = {"mesh": name, "view": view.view, "method": method,
-                       "split": _split_of(name, split_lookup)}
-                row.update(score_completion(c, view, seed=seed))
-                cases.append(row)
-                if keep_completions:
-                    kept[key] = c
+        for full in simulate_views(name, mesh, views, seed=[seed, oi], sensing=sensing):
+            for k in levels:
+                view = full if k is None else with_moves(full, k)
+                if keep_completions and k == levels[-1]:
+                    kept_views.append(view)
+                obs = view.observation
+                for method in methods:
+                    key = (name, view.view, method, k)
+                    if key in done:
+                        cases.append(done[key])
+                        continue
+                    touches = None if method == "depth-cnn" else obs.tactile
+                    c = complete(obs.depth, touches, method=method,
+                                 **method_options.get(method, {}))
+                    row = {"mesh": name, "view": view.view, "method": method,
+                           "split": _split_of(name, split_lookup)}
+                    if k is not None:
+                        row["moves"] = k
+                    row.update(score_completion(c, view, seed=seed))
+                    cases.append(row)
+                    if keep_completions and k == levels[-1]:
+                        kept[key[:3]] = c
             if on_case is not None:
                 on_case(cases)
         bar.update(1)
     bar.close()
-    result = {"config": {"views": views, "seed": seed, "methods": methods, "noise": noise,
-                         "touch": touch, "n_objects": len(objects)},
-              "methods": summarize(cases, methods), "cases": cases}
-    splits = sorted({c["split"] for c in cases})
-    result["by_split"] = {s: summarize([c for c in cases if c["split"] == s], methods)
+    config = {"views": views, "seed": seed, "methods": methods, "noise": noise,
+              "touch": touch, "n_objects": len(objects)}
+    if protocol is not None:
+        config["protocol"] = protocol
+    if touch == "hand":
+        config.update(moves=curve if curve is not None else n_moves, contact_error=contact_error)
+    top = [c for c in cases if c.get("moves") == levels[-1]] if curve is not None else cases
+    result = {"config": config, "methods": summarize(top, methods), "cases": cases}
+    if curve is not None:
+        result["touch_curve"] = {str(k): summarize([c for c in cases if c.get("moves") == k],
+                                                   methods) for k in curve}
+        cases_top = top
+    else:
+        cases_top = cases
+    splits = sorted({c["split"] for c in cases_top})
+    result["by_split"] = {s: summarize([c for c in cases_top if c["split"] == s], methods)
                           for s in splits}
     if keep_completions:
         result["views"], result["completions"] = kept_views, kept
@@ -270,35 +237,13 @@ def _json_ready(result: dict) -> dict:
 
 
 def write_json(path, result: dict) -> Path:
-    """Write a results dict as JSON atomically (temporary name, then rename)."""
-    from ..io import atomic_write
-
-    with atomic_write(path, "w") as f:
-        json.dump(_json_ready(result), f, indent=1, allow_nan=True)
-    return Path(path)
+    """Write a results dict as JSON atomically (without the kept views and completions)."""
+    return write_json_atomic(path, _json_ready(result))
 
 
 def write_text(path, text: str) -> Path:
     """Write text atomically."""
-    from ..io import atomic_write
-
-    with atomic_write(path, "w") as f:
-        f.write(text)
-    return Path(path)
-
-
-def model_split_lookup() -> dict:
-    """Mesh name -> split of the shipped ``cnn`` model's training data, where it records one."""
-    try:
-        from ..models.checkpoint import load_checkpoint, shipped_weights
-        meta = load_checkpoint(shipped_weights("cnn")).get("meta", {})
-    except Exception:  # no shipped model, or one without a record: everything is unseen
-        return {}
-    lookup = {}
-    for split, names in meta.get("mesh_splits", {}).items():
-        for n in names:
-            lookup[n] = split
-    return lookup
+    return write_text_atomic(path, text)
 
 
 def report(result: dict, out_json, figures: bool = True, title: str = "") -> dict:
@@ -311,7 +256,12 @@ def report(result: dict, out_json, figures: bool = True, title: str = "") -> dic
     for split, summary in result.get("by_split", {}).items():
         if len(result.get("by_split", {})) > 1:
             md += "\n" + markdown_table(summary, split)
+    if result.get("touch_curve"):
+        md += "\n" + touch_curve_table(result)
     paths = {"json": out_json, "markdown": write_text(out_json.with_suffix(".md"), md)}
+    if figures and result.get("touch_curve"):
+        from .figures import touch_curve
+        paths["curve"] = touch_curve(result, out_json.with_name(out_json.stem + "_touch_curve.png"))
     if figures and result["cases"]:
         paths["bars"] = jaccard_bars(result, out_json.with_name(out_json.stem + "_jaccard.png"))
         if "views" in result:
@@ -319,31 +269,72 @@ def report(result: dict, out_json, figures: bool = True, title: str = "") -> dic
     return {"markdown": md, "paths": paths}
 
 
-def parse_methods(text: str) -> list:
-    """The method names of a ``--methods a,b,c`` option."""
-    methods = [m.strip() for m in text.split(",") if m.strip()]
-    if not methods:
-        raise InputError("--methods is empty; expected a comma-separated list such as cnn,gpis")
-    return methods
+def parse_moves(text) -> Optional[list]:
+    """The move counts of a ``--moves 0,1,2,4`` option (None if not given)."""
+    if text is None:
+        return None
+    try:
+        moves = [int(m) for m in str(text).split(",") if m.strip()]
+    except ValueError:
+        moves = []
+    if not moves or min(moves) < 0:
+        raise InputError(f"--moves must be one or more non-negative integers such as 0,1,2,4,6; "
+                         f"got {text!r}")
+    return moves
+
+
+def touch_curve_table(result: dict) -> str:
+    """Mesh Jaccard@80 against guarded moves, one column per method, as Markdown."""
+    curve = result.get("touch_curve") or {}
+    methods = result["config"]["methods"]
+    lines = ["### Jaccard 80^3 against guarded moves", "",
+             "| moves | " + " | ".join(methods) + " |", "|---" * (len(methods) + 1) + "|"]
+    for k, summary in curve.items():
+        cells = [f"{summary[m]['jaccard_80']:.3f}" if m in summary else "-" for m in methods]
+        lines.append(f"| {k} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def run_cli(args) -> int:
     """``visuotactile evaluate``."""
+    from ..completion import parse_methods
+    from ..models.checkpoint import model_split_lookup
     from ..objects.folder import load_mesh_folder
-    from .resume import CaseLog, load_done
+    from ..resume import CaseLog, load_done
 
     methods = parse_methods(args.methods)
     if args.views < 1:
         raise InputError(f"--views must be at least 1; got {args.views}")
+    protocol = getattr(args, "protocol", None)
+    noise, touch = PROTOCOLS[protocol] if protocol else (args.noise, args.touch)
+    moves = parse_moves(getattr(args, "moves", None))
+    if moves is not None and touch != "hand":
+        raise InputError("--moves counts guarded moves of the hand: use it with --protocol "
+                         "hand or live (or --touch hand)")
+    contact_error = float(getattr(args, "contact_error", 0.003))
+    if not (np.isfinite(contact_error) and contact_error >= 0):
+        raise InputError(f"--contact-error must be >= 0 metres; got {contact_error}")
     objects = load_mesh_folder(args.meshes, skip_invalid=True)
+    lookup = model_split_lookup()
+    split = getattr(args, "split", "all") or "all"
+    if split != "all":
+        objects = [(n, m) for n, m in objects if _split_of(n, lookup) == split]
+        if not objects:
+            raise InputError(f"no mesh of {args.meshes} is in the shipped cnn's {split} split")
     # resume: cases of an interrupted run with the same configuration are reused
-    config = {"views": args.views, "seed": args.seed, "methods": methods, "noise": args.noise,
-              "touch": args.touch, "meshes": str(args.meshes)}
+    config = {"views": args.views, "seed": args.seed, "methods": methods, "noise": noise,
+              "touch": touch, "meshes": str(args.meshes)}
+    if split != "all":
+        config["split"] = split
+    if touch == "hand":
+        config.update(moves=moves, contact_error=contact_error)
     save = CaseLog(args.out, config)
     t0 = time.perf_counter()
     result = evaluate_objects(objects, views=args.views, seed=args.seed, methods=methods,
-                              noise=args.noise, touch=args.touch,
-                              split_lookup=model_split_lookup(), keep_completions=True,
+                              noise=noise, touch=touch, protocol=protocol,
+                              moves=moves if moves is None or len(moves) > 1 else moves[0],
+                              contact_error=contact_error,
+                              split_lookup=lookup, keep_completions=True,
                               done=load_done(args.out, config), on_case=save)
     result["config"]["meshes"] = str(args.meshes)
     result["config"]["wall_s"] = time.perf_counter() - t0

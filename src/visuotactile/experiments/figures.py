@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["observation_figure", "scatter3d", "save_figure", "jaccard_bars", "completion_grid"]
+__all__ = ["observation_figure", "scatter3d", "save_figure", "jaccard_bars", "completion_grid",
+           "touch_curve"]
 
 
 def _pyplot():
@@ -139,6 +140,35 @@ def jaccard_bars(result: dict, path):
     ax.set_ylim(0, 1)
     ax.legend(fontsize=8, loc="upper left")
     ax.set_title("Jaccard per method and split (Table I)")
+    return save_figure(fig, path)
+
+
+def touch_curve(result: dict, path):
+    """Mean 80^3 mesh Jaccard against the number of guarded moves, one line per method.
+
+    Parameters
+    ----------
+    result : dict
+        An evaluation with a ``touch_curve`` (``evaluate_objects(..., moves=[...])``).
+    path : str or Path
+
+    Returns
+    -------
+    Path
+    """
+    plt = _pyplot()
+    curve = result["touch_curve"]
+    moves = [int(k) for k in curve]
+    fig, ax = plt.subplots(figsize=(5.2, 3.6))
+    for m in result["config"]["methods"]:
+        vals = [curve[str(k)].get(m, {}).get("jaccard_80", np.nan) for k in moves]
+        ax.plot(moves, vals, marker="o", label=m)
+    ax.set_xlabel("guarded moves of the hand")
+    ax.set_ylabel("mesh Jaccard (80^3)")
+    ax.set_xticks(moves)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("touch curve (" + (result["config"].get("protocol") or "hand") + ")")
     return save_figure(fig, path)
 
 

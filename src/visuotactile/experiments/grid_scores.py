@@ -48,7 +48,7 @@ def split_predictions(models, data, split: str, batch_size: int = 32, max_views=
     """
     import torch
 
-    from ..dataset.torch_dataset import TripletDataset
+    from ..training_set import TripletDataset
     from ..models.precision import predictor
     from ..models.symmetry import average_over_symmetries
 

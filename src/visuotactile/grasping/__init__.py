@@ -1,12 +1,10 @@
 """Grasp planning and execution with a simulated Barrett hand (GraspIt!'s procedure, rebuilt).
 
 Watkins-Valls et al. 2019 plan Barrett-hand grasps on each completed mesh with GraspIt!,
-execute them on the true mesh, and lift the object with the real hand.  The stages, one
-module each:
+execute them on the true mesh, and lift the object with the real hand.  The hand itself
+(kinematics, collision, approach to contact and autoGrasp) is :mod:`visuotactile.hand`,
+which sensing uses too; the grasping stages, one module each:
 
-* :mod:`.hand` - the BH8-280: joints, limits, forward kinematics, collision primitives;
-* :mod:`.collision` - python-fcl queries and contacts against an object, built once;
-* :mod:`.autograsp` - approach to contact and autoGrasp (with breakaway);
 * :mod:`.quality` - the epsilon and volume wrench-space metrics;
 * :mod:`.planner` - sampled approaches, ranked by GraspIt!'s energy;
 * :mod:`.execution` - the paper's execution protocol and its pose and joint errors;
@@ -20,10 +18,10 @@ module each:
 >>> bool(best.epsilon > 0)
 True
 """
-from .autograsp import approach_to_contact, auto_grasp
-from .collision import CONTACT_THRESHOLD, Contacts, ObjectCollider
+from ..hand import (CONTACT_THRESHOLD, JOINT_NAMES, LINK_NAMES, BarrettHand, Contacts,
+                    HandConfig, ObjectCollider, approach_to_contact, auto_grasp,
+                    palm_pose_from_approach)
 from .execution import Execution, execute_grasp, grasp_errors
-from .hand import JOINT_NAMES, LINK_NAMES, BarrettHand, HandConfig, palm_pose_from_approach
 from .planner import Grasp, fibonacci_sphere, plan_grasps
 from .quality import GraspQuality, grasp_quality
 

@@ -20,7 +20,7 @@ import numpy as np
 import trimesh
 
 from ..errors import InputError
-from .collision import ObjectCollider
+from ..hand.collision import ObjectCollider
 from .execution import execute_grasp
 from .planner import plan_grasps
 from .quality import object_frame
@@ -167,7 +167,9 @@ def _posed(pieces, T: np.ndarray) -> list:
 def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
                     n_execute: int = N_EXECUTE, n_directions: int = N_DIRECTIONS,
                     lift: bool = True, cache_dir=None, split_lookup=None,
-                    progress: Optional[bool] = None, done=None, on_case=None) -> dict:
+                    progress: Optional[bool] = None, done=None, on_case=None,
+                    protocol: str = "clean", moves: int = 6,
+                    contact_error: float = 0.003) -> dict:
     """Plan on every method's completion of simulated views and execute on the truth.
 
     Parameters
@@ -195,6 +197,13 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
         ``(mesh, view, method) -> case`` already computed (a resumed run); reused as is.
     on_case : callable, optional
         Called with the list of cases after each view, e.g. to save progress.
+    protocol : {"clean", "noisy", "hand", "live"}
+        How the views are sensed (:data:`visuotactile.simulation.PROTOCOLS`); ``live`` is
+        Table V's live column: Kinect noise and guarded-move touches.
+    moves : int
+        Guarded moves per view with the hand protocols.
+    contact_error : float
+        The hand's contact-localisation error, metres.
 
     Returns
     -------
@@ -205,7 +214,7 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
     from tqdm import tqdm
 
     from ..completion import METHODS, complete
-    from ..experiments.evaluate import simulate_views
+    from ..simulation import ObjectScene, protocol_sensing, simulate_views
 
     methods = list(methods)
     unknown = [m for m in methods if m not in METHODS]
@@ -218,6 +227,7 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
     split_lookup = split_lookup or {}
     done = dict(done or {})
     objects = list(objects)
+    sensing = protocol_sensing(protocol, moves=moves, contact_error=contact_error)
     if progress is None:
         progress = sys.stderr.isatty()
     cases = []
@@ -227,8 +237,10 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
         if lift:
             from .lift import convex_pieces
             pieces = convex_pieces(mesh, cache_dir=cache_dir)
-        for view in simulate_views(name, mesh, views, seed=[seed, oi]):
-            keys = [(name, view.view, m) for m in methods]
+        scene = ObjectScene(name, mesh)
+        for view in simulate_views(name, mesh, views, seed=[seed, oi], sensing=sensing,
+                                   scene=scene):
+            keys = [(name, view.view, m, None) for m in methods]
             if all(k in done for k in keys):
                 cases.extend(done[k] for k in keys)
                 continue
@@ -253,15 +265,20 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
         bar.update(1)
     bar.close()
     config = {"views": views, "seed": seed, "methods": methods, "n_execute": n_execute,
-              "n_directions": n_directions, "lift": lift, "n_objects": len(objects)}
+              "n_directions": n_directions, "lift": lift, "n_objects": len(objects),
+              "protocol": protocol}
+    if sensing.touch_model == "hand":
+        config.update(moves=moves, contact_error=contact_error)
     return {"config": config, "methods": summarize_grasps(cases, methods), "cases": cases}
 
 
 def run_cli(args) -> int:
     """``visuotactile grasp evaluate``."""
-    from ..experiments.evaluate import model_split_lookup, parse_methods, write_json, write_text
-    from ..experiments.resume import CaseLog, load_done
+    from ..completion import parse_methods
+    from ..io import write_json_atomic, write_text_atomic
+    from ..models.checkpoint import model_split_lookup
     from ..objects.folder import load_mesh_folder
+    from ..resume import CaseLog, load_done
 
     methods = parse_methods(args.methods)
     if args.views < 1:
@@ -271,8 +288,12 @@ def run_cli(args) -> int:
     lift = not getattr(args, "no_lift", False)
     objects = load_mesh_folder(args.meshes, skip_invalid=True)
     out = Path(args.out)
+    protocol = getattr(args, "protocol", None) or "clean"
+    moves = int(getattr(args, "moves", None) or 6)
     config = {"views": args.views, "seed": args.seed, "methods": methods, "n_execute": n_execute,
               "n_directions": n_directions, "lift": lift, "meshes": str(args.meshes)}
+    if protocol != "clean":   # runs from before protocols existed stay resumable
+        config.update(protocol=protocol, moves=moves)
     # resume: cases of an interrupted run with the same configuration are reused
     done = load_done(out, config)
     save = CaseLog(out, config)
@@ -280,12 +301,13 @@ def run_cli(args) -> int:
     t0 = time.perf_counter()
     result = evaluate_grasps(objects, views=args.views, seed=args.seed, methods=methods,
                              n_execute=n_execute, n_directions=n_directions, lift=lift,
-                             split_lookup=model_split_lookup(), done=done, on_case=save)
+                             split_lookup=model_split_lookup(), done=done, on_case=save,
+                             protocol=protocol, moves=moves)
     result["config"]["meshes"] = str(args.meshes)
     result["config"]["wall_s"] = time.perf_counter() - t0
-    write_json(out, result)
-    md = grasp_markdown(result["methods"], "grasping (Tables III, IV, V)")
-    md_path = write_text(out.with_suffix(".md"), md)
+    write_json_atomic(out, result)
+    md = grasp_markdown(result["methods"], f"grasping (Tables III, IV, V), {protocol} protocol")
+    md_path = write_text_atomic(out.with_suffix(".md"), md)
     save.finish()
     print(md)
     print(f"wrote {out}, {md_path}")

@@ -19,9 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from .autograsp import approach_to_contact, auto_grasp
-from .collision import Contacts, ObjectCollider
-from .hand import BarrettHand, HandConfig
+from ..hand.motion import approach_to_contact, auto_grasp
+from ..hand.collision import Contacts, ObjectCollider
+from ..hand.kinematics import BarrettHand, HandConfig
 from .planner import Grasp
 from .quality import GraspQuality, grasp_quality, object_frame
 

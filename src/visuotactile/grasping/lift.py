@@ -5,7 +5,7 @@ the object and it stays in the hand.  This module repeats that in MuJoCo:
 
 1. the object is split into convex pieces with CoACD (Wei et al., "Approximate convex
    decomposition for 3D meshes with collision-aware concavity and tree search", SIGGRAPH
-   2022), because MuJoCo collides every mesh as its convex hull (REFERENCE.md section 9);
+   2022), because MuJoCo collides every mesh as its convex hull (docs/architecture.md, section 9);
    the split is slow, so it is cached on disk per mesh;
 2. the hand is built from the same primitives as the kinematic model; the palm is a free
    body welded to a kinematic target (a mocap body, which alone would move without a
@@ -34,9 +34,9 @@ import numpy as np
 import trimesh
 
 from ..errors import InputError
-from .autograsp import approach_to_contact, auto_grasp
-from .collision import ObjectCollider
-from .hand import KNUCKLES, PALM, BarrettHand, HandConfig
+from ..hand.motion import approach_to_contact, auto_grasp
+from ..hand.collision import ObjectCollider
+from ..hand.kinematics import KNUCKLES, PALM, BarrettHand, HandConfig
 from .quality import FRICTION
 
 __all__ = ["LiftResult", "convex_pieces", "default_cache_dir", "lift_test", "hand_object_mjcf"]

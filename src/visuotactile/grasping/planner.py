@@ -2,7 +2,7 @@
 
 Watkins-Valls et al. 2019 plan grasps on each completed mesh with GraspIt! "by uniformly
 sampling different approach directions".  Each candidate here is made the way GraspIt!
-makes a grasp from a hand pose (REFERENCE.md section 8):
+makes a grasp from a hand pose (docs/architecture.md, section 8):
 
 1. an approach direction from a Fibonacci lattice, nearly uniform on the sphere around the
    object's centre of mass, times a roll of the hand about it, times a spread of fingers
@@ -20,9 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from .autograsp import approach_to_contact, auto_grasp
-from .collision import Contacts, ObjectCollider
-from .hand import BarrettHand, HandConfig, palm_pose_from_approach
+from ..hand.motion import approach_to_contact, auto_grasp
+from ..hand.collision import Contacts, ObjectCollider
+from ..hand.kinematics import BarrettHand, HandConfig, palm_pose_from_approach
 from .quality import GraspQuality, grasp_quality, object_frame
 
 __all__ = ["Grasp", "fibonacci_sphere", "plan_grasps", "grasp_from_approach",

@@ -2,7 +2,7 @@
 
 Ferrari and Canny ("Planning optimal grasps", ICRA 1992) measure a grasp by the convex hull
 of the wrenches its contacts can apply; GraspIt! (Miller and Allen 2004), which Watkins-Valls
-et al. 2019 plan with, computes it as follows (REFERENCE.md section 8):
+et al. 2019 plan with, computes it as follows (docs/architecture.md, section 8):
 
 * each point contact with Coulomb friction (coefficient 0.4) is a friction cone,
   linearised into 8 edges, each a unit normal force plus a tangential force of size mu;

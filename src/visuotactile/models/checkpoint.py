@@ -6,7 +6,7 @@ A checkpoint is a ``torch.save`` file of plain types and tensors (so it loads wi
 - ``arch``, ``hparams``, ``in_channels``: rebuild the network (:func:`.registry.build_model`);
 - ``input_mode``, ``channels``: which sensors, and how laid out, the network reads
   (:mod:`.inputs`);
-- ``grid``: the voxel-grid convention it was trained on (REFERENCE.md section 2); a network
+- ``grid``: the voxel-grid convention it was trained on (docs/architecture.md, section 2); a network
   trained on another convention would silently misread its input, so loading refuses it;
 - ``version``: the package version that wrote it; ``meta``: training step, metrics, the
   training configuration;
@@ -31,7 +31,7 @@ from ..grid import ANCHOR, FILL_FRACTION, GRID_DIM
 from .base import CompletionNet
 from .registry import ARCHITECTURES, rebuild_model
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "GRID_CONVENTION", "WEIGHTS_DIR", "SHIPPED",
+__all__ = ["model_split_lookup", "FORMAT", "FORMAT_VERSION", "GRID_CONVENTION", "WEIGHTS_DIR", "SHIPPED",
            "save_checkpoint", "load_checkpoint", "model_from_checkpoint", "load_model",
            "shipped_weights"]
 
@@ -159,7 +159,7 @@ def model_from_checkpoint(record: dict, device="cpu", source: str = "checkpoint"
     grid = record.get("grid")
     if grid != GRID_CONVENTION:
         raise InputError(f"{source} was trained on grid convention {grid}; this package uses "
-                         f"{GRID_CONVENTION} (REFERENCE.md section 2), so its inputs would be "
+                         f"{GRID_CONVENTION} (docs/architecture.md, section 2), so its inputs would be "
                          "misread; retrain it with 'visuotactile train'")
     arch = record.get("arch")
     if arch not in ARCHITECTURES:
@@ -227,3 +227,16 @@ def load_model(name_or_path, device="cpu") -> CompletionNet:
     else:
         path = Path(name_or_path)
     return model_from_checkpoint(load_checkpoint(path), device=device, source=str(path))
+
+
+def model_split_lookup() -> dict:
+    """Mesh name -> split of the shipped ``cnn`` model's training data, where it records one."""
+    try:
+        meta = load_checkpoint(shipped_weights("cnn")).get("meta", {})
+    except Exception:  # no shipped model, or one without a record: everything is unseen
+        return {}
+    lookup = {}
+    for split, names in meta.get("mesh_splits", {}).items():
+        for n in names:
+            lookup[n] = split
+    return lookup

@@ -14,7 +14,10 @@ channels that keep what the binary grid throws away, where within a voxel the ca
 surface. A completion has to place the occluded surfaces to a voxel, and the truth marks a
 voxel full when the object merely grazes it; from occupancy alone a network can only guess
 which boundary voxels a face grazes, from the offsets it can read the face's position off
-each column it sees. Touches carry no offsets: Algorithm 1 puts them at voxel centres.
+each column it sees. Touches carry no offsets: Algorithm 1 puts them at voxel centres.  ``"separate+offsets"``
+keeps depth and touch apart *and* adds the offsets (five channels): touches from a real hand
+are less exact than depth and partly repeat what the camera saw, and a network that can tell
+them apart can learn how much to trust each.
 On the geometric shapes (Section IV) the full-width depth + touch ``vtnet`` reaches 0.972
 holdout-mesh Jaccard with offsets against 0.969 without, after the same 6,000 steps, and
 was ahead at 59 of the run's 60 evaluations (``docs/results/hypotheses_results_offsets.md``).
@@ -26,16 +29,18 @@ import numpy as np
 from ..errors import InputError
 from ..grid import GRID_DIM
 
-__all__ = ["INPUT_MODES", "CHANNEL_LAYOUTS", "CHANNEL_COUNTS", "in_channels", "layout_of",
+__all__ = ["INPUT_MODES", "CHANNEL_LAYOUTS", "CHANNEL_COUNTS", "OFFSET_LAYOUTS", "in_channels", "layout_of",
            "make_input", "check_input_spec"]
 
 #: which sensors feed the network
 INPUT_MODES = ("depth", "tactile", "depth+tactile")
 #: how they are laid out: one merged occupancy channel, depth and touch apart, or the merged
 #: occupancy and the depth points' mean offset within each voxel (module docstring)
-CHANNEL_LAYOUTS = ("merged", "separate", "offsets")
+CHANNEL_LAYOUTS = ("merged", "separate", "offsets", "separate+offsets")
 #: input channels of each layout
-CHANNEL_COUNTS = {"merged": 1, "separate": 2, "offsets": 4}
+CHANNEL_COUNTS = {"merged": 1, "separate": 2, "offsets": 4, "separate+offsets": 5}
+#: the layouts that carry the depth points' offsets, as their last three channels
+OFFSET_LAYOUTS = ("offsets", "separate+offsets")
 
 
 def check_input_spec(input_mode: str, channels: str) -> None:
@@ -85,11 +90,12 @@ def make_input(depth_occ, tactile_occ, input_mode: str = "depth+tactile",
         ``"depth"``.
     input_mode : {"depth", "tactile", "depth+tactile"}
         Which grids the network sees; the other is left out (merged) or zero (separate).
-    channels : {"merged", "separate", "offsets"}
+    channels : {"merged", "separate", "offsets", "separate+offsets"}
         ``"merged"``: one channel, the logical OR of the grids in use (the paper's shared
         occupancy map). ``"separate"``: two channels ``[depth, tactile]``. ``"offsets"``:
         the merged channel, then the depth points' mean ``x, y, z`` offsets within each
-        depth voxel (module docstring).
+        depth voxel (module docstring). ``"separate+offsets"``: the two separate channels,
+        then the offsets.
     depth_offsets : (3, 40, 40, 40) float, optional
         :meth:`~visuotactile.grid.VoxelGrid.point_offsets` of the depth cloud; needed by
         ``"offsets"`` when depth is in use, ignored otherwise.
@@ -97,7 +103,8 @@ def make_input(depth_occ, tactile_occ, input_mode: str = "depth+tactile",
     Returns
     -------
     (C, 40, 40, 40) float32
-        C = 1 for merged, 2 for separate, 4 for offsets; occupancy 0 or 1, offsets in
+        C = 1 for merged, 2 for separate, 4 for offsets, 5 for separate+offsets; occupancy
+        0 or 1, offsets in
         [-0.5, 0.5] (0 outside the depth voxels).
 
     Examples
@@ -133,4 +140,6 @@ def make_input(depth_occ, tactile_occ, input_mode: str = "depth+tactile",
             raise InputError(f"depth offsets must have shape {offsets.shape}; got {given.shape}")
         # only where a depth point is: a grid from another cloud must not leak in
         offsets = np.where(depth, given, 0.0).astype(np.float32)
-    return np.concatenate([(depth | touch)[None].astype(np.float32), offsets])
+    if channels == "offsets":
+        return np.concatenate([(depth | touch)[None].astype(np.float32), offsets])
+    return np.concatenate([np.stack([depth, touch]).astype(np.float32), offsets])

@@ -1,6 +1,6 @@
 """The grid's mirror symmetries, and test-time averaging of a network over them.
 
-The 40^3 grid (REFERENCE.md section 2) is centred on the depth cloud's bounding box in x
+The 40^3 grid (docs/architecture.md, section 2) is centred on the depth cloud's bounding box in x
 and y: the box centre maps to voxel coordinate 20, so the point ``c + u`` falls in voxel
 ``floor(20 + u / size)`` and its mirror image ``c - u`` in ``39 - floor(20 + u / size)``
 (unless ``20 + u / size`` is a whole number: only the one or two points at the ends of the
@@ -41,6 +41,7 @@ from typing import Callable, NamedTuple
 import numpy as np
 
 from ..errors import InputError
+from .inputs import CHANNEL_COUNTS, OFFSET_LAYOUTS
 
 __all__ = ["Symmetry", "SYMMETRIES", "apply_symmetry", "invert_symmetry",
            "apply_symmetry_to_input", "invert_symmetry_of_input", "average_over_symmetries"]
@@ -125,20 +126,21 @@ def invert_symmetry(a: np.ndarray, sym: Symmetry, vector_axis=None) -> np.ndarra
 
 
 def _map_input(x: np.ndarray, sym: Symmetry, channels: str, grid_map) -> np.ndarray:
-    # occupancy channels map as grids; the "offsets" layout's channels 1-3 as vectors
-    if channels != "offsets":
+    # occupancy channels map as grids; the offset layouts' last three channels as vectors
+    if channels not in OFFSET_LAYOUTS:
         return np.ascontiguousarray(grid_map(x, sym))
-    if x.ndim < 4 or x.shape[-4] != 4:
-        raise InputError(f"'offsets' inputs need 4 channels on axis -4; got shape {x.shape}")
-    occ = grid_map(x[..., :1, :, :, :], sym)
-    vec = grid_map(x[..., 1:, :, :, :], sym, vector_axis=x.ndim - 4)
+    n = CHANNEL_COUNTS[channels]
+    if x.ndim < 4 or x.shape[-4] != n:
+        raise InputError(f"{channels!r} inputs need {n} channels on axis -4; got shape {x.shape}")
+    occ = grid_map(x[..., :n - 3, :, :, :], sym)
+    vec = grid_map(x[..., n - 3:, :, :, :], sym, vector_axis=x.ndim - 4)
     return np.ascontiguousarray(np.concatenate([occ, vec], axis=-4))
 
 
 def apply_symmetry_to_input(x: np.ndarray, sym: Symmetry, channels: str = "merged") -> np.ndarray:
     """Map network inputs ``[..., C, X, Y, Z]`` of a channel layout (:mod:`.inputs`).
 
-    Occupancy channels map as grids; the ``"offsets"`` layout's channels 1-3 are a vector
+    Occupancy channels map as grids; the offset layouts' last three channels are a vector
     field and map with their components.
 
     Returns
@@ -168,7 +170,7 @@ def average_over_symmetries(predict: Callable[[np.ndarray], np.ndarray],
         With X == Y (a swap must keep the shape).
     channels : str
         The inputs' channel layout (:data:`~visuotactile.models.inputs.CHANNEL_LAYOUTS`):
-        ``"offsets"`` inputs map their offset channels as vectors.
+        the offset layouts map their offset channels as vectors.
 
     Returns
     -------

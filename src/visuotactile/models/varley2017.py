@@ -1,7 +1,7 @@
 """The shape-completion CNN of Varley et al. 2017, reused unchanged by Watkins-Valls et al. 2019.
 
 J. Varley, C. DeChant, A. Richardson, J. Ruales, P. Allen, "Shape Completion Enabled Robotic
-Grasping", IROS 2017 (the "conv3_dense2" network; REFERENCE.md section 4):
+Grasping", IROS 2017 (the "conv3_dense2" network; docs/architecture.md, section 4):
 
 =========  =======================================================  ========
 layer      setting                                                  output

@@ -169,7 +169,7 @@ class VTNet(CompletionNet):
         self.dec1 = _conv(c1 + fine, c1)
         self.refine1 = nn.ModuleList(_conv(c1 + fine, c1) for _ in range(int(refine)))
         self.head = nn.Conv3d(c1 + fine, 8, 1)                        # 20 -> 40, 2^3 children
-        # A per-voxel logit offset: the grid is centred on the object (REFERENCE.md section 2),
+        # A per-voxel logit offset: the grid is centred on the object (docs/architecture.md, section 2),
         # so where occupancy is likely depends on the voxel, which convolutions alone (shift
         # invariant) cannot express but Varley et al.'s per-voxel output layer can.
         self.prior = nn.Parameter(torch.zeros((GRID_DIM,) * 3)) if prior else None

@@ -2,8 +2,8 @@
 
 Varley et al. 2017 rendered their training views in Gazebo with a simulated Kinect
 (640 x 480 pixels, horizontal field of view 1.047 rad) placed 1 m from an object sitting
-at the world origin, and Watkins-Valls et al. 2019 reused those views (REFERENCE.md
-section 1).  Here the renderer is a ray caster: trimesh with the Embree backend, casting
+at the world origin, and Watkins-Valls et al. 2019 reused those views
+(docs/architecture.md, section 1).  Here the renderer is a ray caster: trimesh with the Embree backend, casting
 only the pixels inside the object's projected bounding box, which is where all the time
 would otherwise go (an object 1 m away covers a few thousand of the 307,200 pixels).
 
@@ -90,7 +90,7 @@ def view_orientations() -> np.ndarray:
 
     Roll and yaw in ``arange(0, 2 pi, 0.6)`` (11 values each), pitch in
     ``arange(-pi/2, pi/2, 0.6)`` (6 values), as in the authors' dataset generator
-    (REFERENCE.md section 1).
+    (docs/architecture.md, section 1).
 
     Returns
     -------

@@ -5,7 +5,7 @@ and tracking", 3DIMPVT) measured the axial noise of a Kinect to grow with range 
 ``sigma_z(z) = 0.0012 + 0.0019 (z - 0.4)^2`` metres and the lateral noise to be about
 0.8 pixel; a structured-light sensor also quantises depth (its disparity is measured in
 1/8 pixel steps) and returns nothing at grazing angles and along object silhouettes,
-where the projected pattern is not seen by the infrared camera (REFERENCE.md section 1).
+where the projected pattern is not seen by the infrared camera (docs/architecture.md, section 1).
 
 The model is off by default; :func:`kinect_noise` has the signature
 :func:`visuotactile.sensing.camera.render_depth` expects of ``noise``.

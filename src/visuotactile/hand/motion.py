@@ -2,7 +2,7 @@
 
 These are the two motions GraspIt! (Miller and Allen 2004) uses to turn a hand pose into a
 grasp, and that Watkins-Valls et al. 2019 use both to plan on a completion and to execute
-on the true object (REFERENCE.md section 8):
+on the true object (docs/architecture.md, section 8):
 
 * :func:`approach_to_contact` moves the palm along its approach axis (+z) in 10 mm steps
   until a link touches the object, then bisects the last step until the gap is below the
@@ -14,7 +14,7 @@ on the true object (REFERENCE.md section 8):
   with *breakaway*, the distal joint keeps closing until it touches or reaches its limit.
   Fingers also stop when they run into each other.
 
-Both work on a :class:`~visuotactile.grasping.collision.ObjectCollider`, built once per
+Both work on a :class:`~visuotactile.hand.collision.ObjectCollider`, built once per
 object.
 """
 from __future__ import annotations
@@ -23,7 +23,7 @@ import numpy as np
 
 from ..errors import InputError
 from .collision import ObjectCollider, segment_distances
-from .hand import DISTAL_LINKS, PROXIMAL_LINKS, HandConfig
+from .kinematics import DISTAL_LINKS, PROXIMAL_LINKS, HandConfig
 
 __all__ = ["approach_to_contact", "auto_grasp", "APPROACH_STEP", "JOINT_STEP"]
 

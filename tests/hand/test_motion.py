@@ -4,9 +4,9 @@ import pytest
 import trimesh
 
 from visuotactile.errors import InputError
-from visuotactile.grasping.autograsp import approach_to_contact, auto_grasp
-from visuotactile.grasping.collision import CONTACT_THRESHOLD, ObjectCollider, segment_distances
-from visuotactile.grasping.hand import (DISTAL_LINKS, PALM, PROXIMAL_LINKS, BarrettHand, HandConfig,
+from visuotactile.hand.motion import approach_to_contact, auto_grasp
+from visuotactile.hand.collision import CONTACT_THRESHOLD, ObjectCollider, segment_distances
+from visuotactile.hand.kinematics import (DISTAL_LINKS, PALM, PROXIMAL_LINKS, BarrettHand, HandConfig,
                                         palm_pose_from_approach)
 
 HAND = BarrettHand()

@@ -3,7 +3,7 @@
 Watkins-Valls et al. 2019 plan and execute grasps with a Barrett hand in GraspIt! and report
 the error over its "7 joints" (spread, three proximal and three distal flexions).  GraspIt! is
 not a Python package, so the hand is rebuilt here from its published kinematics (the Barrett
-BH8-280 manual and GraspIt!'s BH8-280 model, REFERENCE.md section 8):
+BH8-280 manual and GraspIt!'s BH8-280 model, docs/architecture.md, section 8):
 
 * Palm frame: origin at the centre of the palm face, +z the approach direction (out of the
   palm, towards the object), +y towards fingers 1 and 2 at spread 0, +x completing the
@@ -164,7 +164,7 @@ def palm_pose_from_approach(position, approach, roll: float = 0.0) -> np.ndarray
 class BarrettHand:
     """Kinematics and collision primitives of the Barrett BH8-280 (metres, radians).
 
-    The defaults are the published dimensions (REFERENCE.md section 8); all lengths may be
+    The defaults are the published dimensions (docs/architecture.md, section 8); all lengths may be
     changed to model a variant.
 
     Examples

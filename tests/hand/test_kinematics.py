@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from visuotactile.errors import InputError
-from visuotactile.grasping.hand import (DISTAL_LINKS, JOINT_NAMES, LINK_NAMES, PROXIMAL_LINKS,
+from visuotactile.hand.kinematics import (DISTAL_LINKS, JOINT_NAMES, LINK_NAMES, PROXIMAL_LINKS,
                                         BarrettHand, HandConfig, palm_pose_from_approach)
 
 HAND = BarrettHand()

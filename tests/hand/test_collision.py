@@ -4,8 +4,8 @@ import pytest
 import trimesh
 
 from visuotactile.errors import InputError
-from visuotactile.grasping.collision import CONTACT_THRESHOLD, ObjectCollider, segment_distances
-from visuotactile.grasping.hand import PALM, BarrettHand, HandConfig, palm_pose_from_approach
+from visuotactile.hand.collision import CONTACT_THRESHOLD, ObjectCollider, segment_distances
+from visuotactile.hand.kinematics import PALM, BarrettHand, HandConfig, palm_pose_from_approach
 
 R = 0.04
 

@@ -9,6 +9,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from .io import write_json_atomic
+
 __all__ = ["partial_path", "load_done", "CaseLog"]
 
 
@@ -24,7 +26,7 @@ def load_done(out, config: dict) -> dict:
     Returns
     -------
     dict
-        ``(mesh, view, method) -> case``; empty if there is no resume file, it is damaged,
+        ``(mesh, view, method, moves) -> case`` (``moves`` None outside a touch curve); empty if there is no resume file, it is damaged,
         or it belongs to another configuration.
     """
     p = partial_path(out)
@@ -34,7 +36,7 @@ def load_done(out, config: dict) -> dict:
         saved = json.loads(p.read_text())
         if saved.get("config") != config:
             return {}
-        return {(c["mesh"], c["view"], c["method"]): c for c in saved["cases"]}
+        return {(c["mesh"], c["view"], c["method"], c.get("moves")): c for c in saved["cases"]}
     except (ValueError, KeyError, TypeError):
         return {}
 
@@ -46,8 +48,7 @@ class CaseLog:
         self.path, self.config = partial_path(out), config
 
     def __call__(self, cases) -> None:
-        from .evaluate import write_json
-        write_json(self.path, {"config": self.config, "cases": list(cases)})
+        write_json_atomic(self.path, {"config": self.config, "cases": list(cases)})
 
     def finish(self) -> None:
         """Remove the resume file (call once the results are written)."""

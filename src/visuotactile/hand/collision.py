@@ -22,7 +22,7 @@ import numpy as np
 import trimesh
 
 from ..errors import InputError
-from .hand import BarrettHand
+from .kinematics import BarrettHand
 
 __all__ = ["CONTACT_THRESHOLD", "Contacts", "ObjectCollider", "segment_distances"]
 
