@@ -209,3 +209,53 @@ def test_mesh_errors(tmp_path, points):
         write_mesh(tmp_path / "m.glb", trimesh.creation.box())
     with pytest.raises(InputError, match="trimesh.Trimesh"):
         write_mesh(tmp_path / "m.ply", points)
+
+
+# ----------------------------------------------------------------------------- output guard
+def test_check_outputs_refuses_inputs_folders_files_and_twins(tmp_path):
+    from visuotactile.io import check_outputs
+
+    cloud = tmp_path / "a.ply"
+    cloud.write_bytes(b"x")
+    link = tmp_path / "b.ply"
+    link.symlink_to(cloud)
+    (tmp_path / "dir").mkdir()
+    cases = {
+        "also the input --depth": ({"--out": cloud}, {"--depth": cloud}),
+        "also the input --depth ": ({"--out": link}, {"--depth": cloud}),   # another name
+        "is a folder": ({"--out": tmp_path / "dir"}, {}),
+        "which is a file": ({"--out": cloud / "mesh.ply"}, {}),
+        "give each output its own name": ({"--out": tmp_path / "m.ply",
+                                            "--report": tmp_path / "m.ply"}, {}),
+        "inside the input folder": ({"--out": tmp_path / "dir" / "x.h5"},
+                                    {"--meshes": tmp_path / "dir"}),
+    }
+    for message, (outputs, inputs) in cases.items():
+        with pytest.raises(InputError, match=message.strip()):
+            check_outputs(outputs, inputs)
+    check_outputs({"--out": tmp_path / "new" / "m.ply", "--report": None}, {"--depth": cloud})
+
+
+def test_commands_refuse_an_output_that_would_destroy_an_input(tmp_path, capsys):
+    from visuotactile.cli import main
+
+    cloud = tmp_path / "cloud.npy"
+    rng = np.random.default_rng(0)
+    np.save(cloud, rng.normal([0, 0, 1], 0.03, size=(500, 3)))
+    before = cloud.read_bytes()
+    data = tmp_path / "d.h5"
+    data.write_bytes(b"not really a dataset")
+    runs = [
+        ["complete", "--depth", str(cloud), "--out", str(cloud.with_suffix(".ply")),
+         "--report", str(cloud)],
+        ["train", "--data", str(data), "--out", str(data)],
+        ["train", "--data", str(data), "--out", str(tmp_path)],
+        ["dataset", "merge", str(data), str(data), "--out", str(data)],
+        ["evaluate", "--meshes", str(tmp_path), "--out", str(tmp_path / "r.json")],
+    ]
+    for argv in runs:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "error:" in err, err
+    assert cloud.read_bytes() == before and data.read_bytes() == b"not really a dataset"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cloud.npy", "d.h5"]

@@ -265,20 +265,39 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: the commands that keep their finished work when interrupted and resume when re-run
+RESUMABLE = ("dataset build", "train", "evaluate", "grasp evaluate", "experiment shapes")
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
+
+
+def _command_name(args) -> str:
+    action = getattr(args, "dataset_command", None) or getattr(args, "grasp_command", None) \
+        or getattr(args, "experiment_command", None)
+    return f"{args.command} {action}" if action else args.command
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    name = _command_name(args)
     try:
         rc = args.func(args)
-    except InputError as exc:
-        print(f"visuotactile {args.command}: error: {exc}", file=sys.stderr)
+    except (InputError, FileNotFoundError, IsADirectoryError, NotADirectoryError) as exc:
+        print(f"visuotactile {name}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
-    except FileNotFoundError as exc:
-        print(f"visuotactile {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+    except BrokenPipeError:
+        # the reader went away (``visuotactile dataset info F | head``): not an error of ours;
+        # point stdout at nothing so that the interpreter's final flush is silent too
+        import os
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except KeyboardInterrupt:
-        print(f"visuotactile {args.command}: interrupted; re-run the same command to resume",
-              file=sys.stderr)
+        again = ("; re-run the same command to resume" if name in RESUMABLE
+                 else "; nothing was written")
+        print(f"visuotactile {name}: interrupted{again}", file=sys.stderr)
         return 130
     return int(rc or 0)
 

@@ -35,7 +35,7 @@ import contextlib
 import os
 import tempfile
 from pathlib import Path
-from typing import IO, Iterator
+from typing import IO, Iterator, Optional
 
 import numpy as np
 import trimesh
@@ -44,6 +44,7 @@ from .errors import InputError
 
 __all__ = [
     "write_json_atomic",
+    "check_outputs",
     "write_text_atomic",
     "CLOUD_FORMATS",
     "MESH_FORMATS",
@@ -118,6 +119,75 @@ def atomic_write(path, mode: str = "wb") -> Iterator[IO]:
         raise
 
 
+def _same_file(a: Path, b: Path) -> bool:
+    if a.resolve() == b.resolve():
+        return True
+    try:
+        return a.exists() and b.exists() and os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def check_outputs(outputs: dict, inputs: Optional[dict] = None) -> None:
+    """Refuse, before any work, output paths that would fail or destroy something.
+
+    The one guard every command calls on its outputs: an output must not be one of the
+    inputs (the same path, or another name of the same file), nor another of the outputs,
+    nor an existing folder, nor lie under an existing file.  An input that is a folder
+    (``--meshes DIR``) may not hold an output either, so that a build never reads its own
+    result back as a mesh.
+
+    Parameters
+    ----------
+    outputs : dict
+        Flag or description -> path (None entries are ignored), e.g.
+        ``{"--out": "mesh.ply", "--report": "r.json"}``; include the files a command writes
+        beside its main output (a training run's resume file, an evaluation's tables).
+    inputs : dict, optional
+        Flag -> path (or a list of paths) of what the command reads.
+
+    Raises
+    ------
+    InputError
+        Naming the flag and the conflict.
+
+    Examples
+    --------
+    >>> check_outputs({"--out": "cloud.ply"}, {"--depth": "cloud.ply"})
+    Traceback (most recent call last):
+    ...
+    visuotactile.errors.InputError: --out cloud.ply is also the input --depth; choose another output name
+    """
+    seen = {}
+    ins = []
+    for flag, value in (inputs or {}).items():
+        for v in (value if isinstance(value, (list, tuple)) else [value]):
+            if v is not None:
+                ins.append((flag, Path(v)))
+    for flag, value in outputs.items():
+        if value is None:
+            continue
+        path = Path(value)
+        if path.is_dir():
+            raise InputError(f"{flag} {path} is a folder; expected a file name")
+        parent = path.parent
+        while not parent.exists() and parent != parent.parent:
+            parent = parent.parent
+        if parent.exists() and not parent.is_dir():
+            raise InputError(f"{flag} {path} lies under {parent}, which is a file, not a folder")
+        for in_flag, src in ins:
+            if _same_file(path, src):
+                raise InputError(f"{flag} {path} is also the input {in_flag}; choose another "
+                                 "output name")
+            if src.is_dir() and src.resolve() in path.resolve().parents:
+                raise InputError(f"{flag} {path} lies inside the input folder {in_flag} {src}; "
+                                 "write it elsewhere")
+        key = path.resolve()
+        if key in seen:
+            raise InputError(f"{flag} {path} is also {seen[key]}; give each output its own name")
+        seen[key] = flag
+
+
 def write_json_atomic(path, data, indent: int = 1) -> Path:
     """Write ``data`` as JSON through :func:`atomic_write` (NaN written as ``NaN``).
 
@@ -180,8 +250,11 @@ def read_cloud(path) -> np.ndarray:
         # the parsers raise whatever their internals hit on a corrupt file (KeyError,
         # struct.error, UnicodeDecodeError, ...); all of them mean "not a readable cloud"
         except Exception as exc:
+            # one line, however long the parser's own report (pydantic's is 16 lines)
+            detail = " ".join(str(exc).split())
+            detail = detail if len(detail) <= 160 else detail[:157] + "..."
             raise InputError(f"{path}: cannot read as a {ext[1:].upper()} point cloud "
-                             f"({type(exc).__name__}: {exc})") from exc
+                             f"({type(exc).__name__}: {detail})") from exc
     return np.ascontiguousarray(points, dtype=np.float64)
 
 

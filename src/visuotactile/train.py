@@ -72,6 +72,7 @@ from torch.utils.data import DataLoader, Sampler, Subset
 
 from .dataset.format import SPLITS, mesh_names_by_split
 from .errors import InputError
+from .io import check_outputs
 from .losses import check_loss, training_loss
 from .models import ARCHITECTURES, DEFAULT_ARCH, build_model, in_channels
 from .models.checkpoint import GRID_CONVENTION, load_checkpoint, save_checkpoint
@@ -412,6 +413,13 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
         raise InputError(f"unknown learning-rate schedule {schedule!r}; expected one of "
                          f"{', '.join(SCHEDULES)}")
     check_loss(loss)
+    if not 0.0 <= touch_drop <= 1.0:
+        raise InputError(f"touch_drop must be a probability in [0, 1]; got {touch_drop}")
+    best_path, last_path, log_path = run_paths(out)
+    # every file the run writes, checked before any work: a folder, the dataset itself or
+    # one output on top of another would be found out only when the first save fails
+    check_outputs({"out": best_path, "its resume file": last_path, "its log": log_path},
+                  {"data": data if isinstance(data, (str, os.PathLike)) else None})
 
     rank, world, local_rank = _distributed_env()
     if batch_size % world:
@@ -457,8 +465,6 @@ def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, sc
            eval_every, eval_batches, touch_augment, mirror_augment, loss, seed, dev, workers,
            precision, progress, log, rank, world, touch_drop=0.0):
     out_path, last_path, log_path = run_paths(out)
-    if not 0.0 <= touch_drop <= 1.0:
-        raise InputError(f"touch_drop must be a probability in [0, 1]; got {touch_drop}")
     sets = _open_splits(data, inputs, channels, touch_augment, seed, mirror_augment, touch_drop)
     holdout = next((s for s in ("holdout_mesh", "holdout_view") if s in sets), "train")
     if holdout == "train":

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from .dataset.format import (dense_offsets, open_dataset, read_config, read_offsets,
-                             read_touch_model, split_rows)
+                             read_touch_model, reading, split_rows)
 from .errors import InputError
 from .grid import VoxelGrid, unpack
 from .models.inputs import OFFSET_LAYOUTS, check_input_spec, in_channels, make_input
@@ -69,7 +69,7 @@ class TripletDataset:
         check_input_spec(inputs, channels)
         if not 0.0 <= float(touch_drop) <= 1.0:
             raise InputError(f"touch_drop must be a probability in [0, 1]; got {touch_drop}")
-        with open_dataset(path) as f:
+        with open_dataset(path) as f, reading(path):
             rows = split_rows(f, split)
             self.config = read_config(f)
             # h5py fancy indexing needs increasing indices; rows are sorted already.

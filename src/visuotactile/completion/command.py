@@ -62,6 +62,9 @@ def run_cli(args) -> int:
     if out.suffix.lower() not in io.MESH_FORMATS:
         raise InputError(f"--out {out}: unknown mesh extension {out.suffix!r}; expected one of "
                          f"{', '.join(io.MESH_FORMATS)}")
+    io.check_outputs({"--out": out, "--report": args.report},
+                     {"--depth": args.depth, "--tactile": args.tactile,
+                      "--model": [m for m in (args.model or []) if Path(m).exists()]})
     symmetric = bool(getattr(args, "symmetric", False))
     precision = getattr(args, "precision", "fp32")
     for flag, given in (("--model", args.model is not None), ("--symmetric", symmetric),

@@ -33,11 +33,12 @@ import numpy as np
 from .. import __version__
 from ..errors import InputError
 from ..grid import ANCHOR, FILL_FRACTION, GRID_DIM, VoxelGrid, pack
-from ..io import atomic_write
+from ..io import atomic_write, check_outputs
 from ..simulation import (MIN_DEPTH_VOXELS, MIN_INSIDE_FRACTION, TOUCH_MODEL_CODES,
                           ObjectScene, SensingConfig, simulate_view)
 from ..voxelize import TRUTH_VOXELISER
-from .format import FORMAT_VERSION, SPLIT_CODES, pad_offsets, pad_touches, write_offsets
+from .format import (FORMAT_VERSION, SPLIT_CODES, pad_offsets, pad_touches, write_array,
+                     write_offsets)
 
 log = logging.getLogger(__name__)
 
@@ -335,26 +336,22 @@ def _assemble(out: Path, parts: Path, specs, mesh_splits, config: BuildConfig) -
             arr = np.concatenate(cols[k]) if cols[k] else np.zeros(empty.get(k, (0,)),
                                                                    dtype=_DTYPES.get(k))
             if k in ("depth", "tactile", "truth"):
-                arr = arr.astype(np.uint8)
-                g.create_dataset(k, data=arr, chunks=(max(1, min(64, len(arr))), 8000) if len(arr) else None,
-                                 compression="lzf" if len(arr) else None)
+                write_array(g, k, arr.astype(np.uint8), compress=True)
             else:
-                g.create_dataset(k, data=arr)
-        g.create_dataset("mesh_index", data=np.concatenate(mesh_index) if mesh_index
-                         else np.zeros(0, dtype=np.int32))
-        g.create_dataset("touch_points", data=touch_points)
-        g.create_dataset("touch_move", data=touch_move)
+                write_array(g, k, arr)
+        write_array(g, "mesh_index", np.concatenate(mesh_index) if mesh_index
+                    else np.zeros(0, dtype=np.int32))
+        write_array(g, "touch_points", touch_points)
+        write_array(g, "touch_move", touch_move)
         if with_offsets:
             write_offsets(g, [row for part in offsets for row in part])
         m = f.create_group("meshes")
-        m.create_dataset("name", data=np.array([s.name for s in specs], dtype=object),
-                         dtype=h5py.string_dtype())
-        m.create_dataset("status", data=np.array([r["status"] for r in results], dtype=object),
-                         dtype=h5py.string_dtype())
-        m.create_dataset("split", data=np.asarray(mesh_splits, dtype=np.uint8))
-        m.create_dataset("n_views", data=np.array([len(r.get("depth", ())) for r in results],
+        write_array(m, "name", [s.name for s in specs], dtype=h5py.string_dtype())
+        write_array(m, "status", [r["status"] for r in results], dtype=h5py.string_dtype())
+        write_array(m, "split", np.asarray(mesh_splits, dtype=np.uint8))
+        write_array(m, "n_views", np.array([len(r.get("depth", ())) for r in results],
                                                   dtype=np.int32))
-        m.create_dataset("n_rendered", data=np.array([r["n_rendered"] for r in results],
+        write_array(m, "n_rendered", np.array([r["n_rendered"] for r in results],
                                                      dtype=np.int32))
     os.replace(tmp, out)
     timing = {s: float(sum(r["timing"][s] for r in results)) for s in STAGES}
@@ -391,6 +388,12 @@ def build_dataset(specs, out, config: BuildConfig, workers: Optional[int] = None
     out = Path(out)
     if out.suffix not in (".h5", ".hdf5"):
         raise InputError(f"output must be an .h5 file; got {out}")
+    parts_dir = out.with_name(out.name + ".parts")
+    if parts_dir.exists() and not parts_dir.is_dir():
+        raise InputError(f"{parts_dir} is a file; the build keeps its parts in that folder")
+    check_outputs({"--out": out}, {"--meshes": [s.ref for s in specs if s.kind == "file"]
+                                   + sorted({str(Path(s.ref).parent) for s in specs
+                                             if s.kind == "file"})})
     if not specs:
         raise InputError("no meshes to build from")
     names = [s.name for s in specs]
@@ -446,6 +449,15 @@ def build_dataset(specs, out, config: BuildConfig, workers: Optional[int] = None
     if remaining:
         summary.update(n_views=n_views, remaining=len(remaining))
         return summary
+    kept = [_load_part(parts, i) for i in range(len(specs))]
+    if not any("depth" in r for r in kept):
+        # a file of 0 views would "succeed" with nothing: say why instead, and leave no
+        # parts behind to block a corrected command
+        reasons = sorted({r["status"] for r in kept})
+        shutil.rmtree(parts, ignore_errors=True)
+        raise InputError(f"no view of the {len(specs)} meshes passed the filter, nothing was "
+                         f"written: {'; '.join(reasons[:3])}"
+                         + (f" (and {len(reasons) - 3} other reasons)" if len(reasons) > 3 else ""))
     assembled = _assemble(out, parts, specs, mesh_splits, config)
     shutil.rmtree(parts, ignore_errors=True)
     res = assembled["results"]

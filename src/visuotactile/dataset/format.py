@@ -44,7 +44,7 @@ from ..grid import VoxelGrid, unpack
 
 __all__ = ["FORMAT_VERSION", "SPLITS", "SPLIT_CODES", "open_dataset", "read_config",
            "mesh_names_by_split", "split_rows", "view_grid", "pad_offsets", "write_offsets",
-           "read_offsets", "dense_offsets", "pad_touches", "read_touch_model", "TOUCH_MODELS_OF_CODE"]
+           "read_offsets", "dense_offsets", "pad_touches", "write_array", "reading", "read_touch_model", "TOUCH_MODELS_OF_CODE"]
 
 FORMAT_VERSION = 1
 #: split names in code order
@@ -65,17 +65,79 @@ def open_dataset(path):
 
     try:
         f = h5py.File(path, "r")
-    except (OSError, FileNotFoundError) as exc:
+    except (OSError, FileNotFoundError, ValueError) as exc:
         raise InputError(f"cannot read dataset {path}: {exc}; expected an HDF5 file written "
                          "by 'visuotactile dataset build'") from None
     if "views" not in f or "format_version" not in f.attrs:
         f.close()
         raise InputError(f"{path} is not a visuotactile triplet file (no /views group)")
-    if int(f.attrs["format_version"]) != FORMAT_VERSION:
+    try:
         v = int(f.attrs["format_version"])
+    except (TypeError, ValueError):
+        f.close()
+        raise InputError(f"{path} has a damaged format_version attribute; expected an "
+                         "integer") from None
+    if v != FORMAT_VERSION:
         f.close()
         raise InputError(f"{path} has format version {v}; this version reads {FORMAT_VERSION}")
+    problem = _damage(f)
+    if problem:
+        f.close()
+        raise InputError(f"{path} is a damaged or incomplete triplet file: {problem}; rebuild "
+                         "it with 'visuotactile dataset build'")
     return f
+
+
+#: what every reader of a triplet file relies on: dataset -> (dtype kind, row shape)
+REQUIRED = {"views/depth": ("u", (8000,)), "views/tactile": ("u", (8000,)),
+            "views/truth": ("u", (8000,)), "views/split": ("u", ()),
+            "views/mesh_index": ("i", ()), "meshes/name": (None, ()), "meshes/split": ("u", ())}
+#: what the builder writes besides, checked where present
+OPTIONAL = {"views/grid_center": ("f", (3,)), "views/voxel_size": ("f", ()),
+            "views/touch_points": ("f", None), "views/touch_move": ("i", None),
+            "views/touch_model": ("u", ()), "views/distance": ("f", ())}
+
+
+def _damage(f) -> str:
+    """What is wrong with an open triplet file's structure, or '' if nothing."""
+    try:
+        config = json.loads(f.attrs["config"])
+        if not isinstance(config, dict):
+            return "its config attribute is not a JSON object"
+    except KeyError:
+        return "it has no config attribute"
+    except (TypeError, ValueError):
+        return "its config attribute is not JSON"
+    n = None
+    for name, (kind, row) in {**REQUIRED, **OPTIONAL}.items():
+        if name not in f:
+            if name in REQUIRED:
+                return f"it has no /{name}"
+            continue
+        d = f[name]
+        if not hasattr(d, "shape") or d.ndim == 0:
+            return f"/{name} is not an array"
+        if kind is not None and d.dtype.kind != kind:
+            return f"/{name} has dtype {d.dtype}; expected kind {kind!r}"
+        if row is not None and tuple(d.shape[1:]) != row:
+            return f"/{name} has rows of shape {tuple(d.shape[1:])}; expected {row}"
+        if name.startswith("views/"):
+            if n is not None and len(d) != n:
+                return f"/{name} has {len(d)} rows; the other views arrays have {n}"
+            n = len(d)
+    n_meshes = len(f["meshes/name"])
+    if len(f["meshes/split"]) != n_meshes:
+        return "/meshes/split and /meshes/name differ in length"
+    try:
+        index = f["views/mesh_index"][()]
+        split = f["views/split"][()]
+    except OSError as exc:   # overwritten bytes inside the datasets themselves
+        return f"its arrays cannot be read ({' '.join(str(exc).split())})"
+    if len(index) and (index.min() < 0 or index.max() >= n_meshes):
+        return "/views/mesh_index points outside /meshes"
+    if len(split) and split.max() >= len(SPLITS):
+        return f"/views/split holds codes other than {list(range(len(SPLITS)))}"
+    return ""
 
 
 def read_config(f) -> dict:
@@ -131,6 +193,56 @@ def read_grids(f, row: int) -> dict:
     return {k: unpack(f[f"views/{k}"][row]) for k in GRID_FIELDS}
 
 
+# ----------------------------------------------------------------------------- writing
+def write_array(group, name: str, data, dtype=None, compress: bool = False):
+    """Create ``group[name]`` with a Fletcher-32 checksum on every chunk.
+
+    HDF5 keeps no checksum by default, so a file with overwritten bytes reads back as wrong
+    numbers without a word; with the checksum the read fails instead, and the readers here
+    report the file as damaged (:func:`reading`).  Strings are stored without it (HDF5 does
+    not filter variable-length data).
+
+    Parameters
+    ----------
+    group : h5py.Group
+    name : str
+    data : array_like
+    dtype : optional
+        h5py dtype (e.g. ``h5py.string_dtype()``).
+    compress : bool
+        LZF-compress, in chunks of 64 rows.
+    """
+    arr = np.asarray(data) if dtype is None else np.asarray(data, dtype=object)
+    kw = {}
+    if arr.size and dtype is None and arr.dtype.kind != "O":
+        kw["fletcher32"] = True
+        if compress:
+            kw.update(compression="lzf", chunks=(max(1, min(64, len(arr))),) + arr.shape[1:])
+    return group.create_dataset(name, data=arr, dtype=dtype, **kw)
+
+
+class reading:
+    """Context manager: a read error inside a triplet file becomes an :class:`InputError`.
+
+    >>> with reading("d.h5"):                       # doctest: +SKIP
+    ...     grids = f["views/depth"][rows]
+    """
+
+    def __init__(self, path):
+        self.path = path
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, exc, tb):
+        if kind is not None and issubclass(kind, OSError) and not issubclass(
+                kind, FileNotFoundError):
+            raise InputError(f"{self.path} is damaged: a stored array cannot be read "
+                             f"({' '.join(str(exc).split())}); rebuild it with 'visuotactile "
+                             "dataset build'") from None
+        return False
+
+
 # ----------------------------------------------------------------------------- touches
 #: touch model of each code of ``/views/touch_model``
 TOUCH_MODELS_OF_CODE = ("algorithm1", "hand")
@@ -178,6 +290,8 @@ def read_touch_model(f, rows=None) -> tuple:
         if not len(rows):
             return np.zeros(0, np.uint8), np.zeros((0, g["touch_move"].shape[1]), np.int16)
         return g["touch_model"][rows], g["touch_move"][rows]
+    if "touch_points" not in g:
+        return np.zeros(len(rows), np.uint8), np.full((len(rows), 0), -1, np.int16)
     pts = g["touch_points"][rows] if len(rows) else np.zeros((0,) + g["touch_points"].shape[1:])
     valid = ~np.isnan(pts[..., 0])
     moves = np.where(valid, np.arange(pts.shape[1])[None], -1).astype(np.int16)
@@ -202,10 +316,7 @@ def pad_offsets(offsets) -> np.ndarray:
 
 def write_offsets(group, offsets) -> None:
     """Write ``/views/depth_offsets`` from per-view offset rows (:func:`pad_offsets`)."""
-    arr = pad_offsets(offsets)
-    group.create_dataset("depth_offsets", data=arr,
-                         chunks=(max(1, min(64, len(arr))),) + arr.shape[1:] if arr.size else None,
-                         compression="lzf" if arr.size else None)
+    write_array(group, "depth_offsets", pad_offsets(offsets), compress=True)
 
 
 def read_offsets(f, rows) -> np.ndarray:

@@ -6,7 +6,7 @@ import json
 import numpy as np
 
 from .format import (SPLITS, SPLIT_CODES, TOUCH_MODELS_OF_CODE, open_dataset, read_config,
-                     read_touch_model)
+                     read_touch_model, reading)
 
 __all__ = ["dataset_info", "format_info", "run_cli"]
 
@@ -29,7 +29,7 @@ def dataset_info(path) -> dict:
         model (and guarded moves per view of the hand's); ``distance_m``: the range of
         camera distances.
     """
-    with open_dataset(path) as f:
+    with open_dataset(path) as f, reading(path):
         config = read_config(f)
         split = f["views/split"][:]
         mesh_index = f["views/mesh_index"][:]

@@ -14,8 +14,9 @@ import numpy as np
 
 from .. import __version__
 from ..errors import InputError
+from ..io import check_outputs
 from .format import (FORMAT_VERSION, open_dataset, pad_touches, read_config, read_touch_model,
-                     write_offsets)
+                     reading, write_array, write_offsets)
 
 __all__ = ["merge_datasets", "run_cli"]
 
@@ -44,14 +45,13 @@ def merge_datasets(inputs, out) -> dict:
     if len(inputs) < 2:
         raise InputError("merge needs at least two input files")
     out = Path(out)
-    if any(Path(p).resolve() == out.resolve() for p in inputs):
-        raise InputError(f"output {out} is also an input; choose another name")
+    check_outputs({"--out": out}, {"input": list(inputs)})
     views = {k: [] for k in VIEW_FIELDS}
     meshes = {k: [] for k in MESH_FIELDS}
     configs, offset, depth_offsets = [], 0, []
     touch_points, touch_move, touch_model, distance = [], [], [], []
     for p in inputs:
-        with open_dataset(p) as f:
+        with open_dataset(p) as f, reading(p):
             configs.append(read_config(f))
             # each source keeps its own touch model per view (older files: Algorithm 1, 1 m)
             codes, moves = read_touch_model(f)
@@ -93,25 +93,21 @@ def merge_datasets(inputs, out) -> dict:
         g = f.create_group("views")
         for k in VIEW_FIELDS:
             arr = np.concatenate(views[k])
-            if k in ("depth", "tactile", "truth") and len(arr):
-                g.create_dataset(k, data=arr, chunks=(min(64, len(arr)), arr.shape[1]),
-                                 compression="lzf")
-            else:
-                g.create_dataset(k, data=arr)
+            write_array(g, k, arr, compress=k in ("depth", "tactile", "truth"))
         points, moves = pad_touches(touch_points, touch_move, width=config["touches"])
-        g.create_dataset("touch_points", data=points)
-        g.create_dataset("touch_move", data=moves)
-        g.create_dataset("touch_model", data=np.concatenate(touch_model).astype(np.uint8))
-        g.create_dataset("distance", data=np.concatenate(distance).astype(np.float64))
+        write_array(g, "touch_points", points)
+        write_array(g, "touch_move", moves)
+        write_array(g, "touch_model", np.concatenate(touch_model).astype(np.uint8))
+        write_array(g, "distance", np.concatenate(distance).astype(np.float64))
         if all(o is not None for o in depth_offsets):   # only if every input has them
             write_offsets(g, [row for part in depth_offsets for row in part])
         m = f.create_group("meshes")
         for k in MESH_FIELDS:
             arr = np.concatenate(meshes[k])
             if k in ("name", "status"):
-                m.create_dataset(k, data=arr.astype(object), dtype=h5py.string_dtype())
+                write_array(m, k, arr, dtype=h5py.string_dtype())
             else:
-                m.create_dataset(k, data=arr)
+                write_array(m, k, arr)
         n_views = len(f["views/split"])
     os.replace(tmp, out)
     return {"n_views": int(n_views), "n_meshes": int(len(names))}

@@ -21,7 +21,7 @@ from typing import Optional
 import numpy as np
 
 from ..errors import InputError
-from ..io import write_json_atomic, write_text_atomic
+from ..io import check_outputs, write_json_atomic, write_text_atomic
 from ..simulation import (PROTOCOLS, ObjectScene, SimulatedView, protocol_sensing,
                           simulate_views, with_moves)
 
@@ -246,6 +246,16 @@ def write_text(path, text: str) -> Path:
     return write_text_atomic(path, text)
 
 
+def report_paths(out_json) -> dict:
+    """Every file :func:`report` may write for ``out_json`` (for the output guard)."""
+    out = Path(out_json)
+    return {"--out": out, "its table": out.with_suffix(".md"),
+            "its bar chart": out.with_name(out.stem + "_jaccard.png"),
+            "its completions figure": out.with_name(out.stem + "_completions.png"),
+            "its touch curve": out.with_name(out.stem + "_touch_curve.png"),
+            "its resume file": out.with_name(f".{out.name}.partial")}
+
+
 def report(result: dict, out_json, figures: bool = True, title: str = "") -> dict:
     """Write the JSON, the Markdown tables and the figures of an evaluation beside each other."""
     from .figures import completion_grid, jaccard_bars
@@ -305,6 +315,7 @@ def run_cli(args) -> int:
     methods = parse_methods(args.methods)
     if args.views < 1:
         raise InputError(f"--views must be at least 1; got {args.views}")
+    check_outputs(report_paths(args.out), {"--meshes": args.meshes})
     protocol = getattr(args, "protocol", None)
     noise, touch = PROTOCOLS[protocol] if protocol else (args.noise, args.touch)
     moves = parse_moves(getattr(args, "moves", None))
@@ -336,6 +347,11 @@ def run_cli(args) -> int:
                               contact_error=contact_error,
                               split_lookup=lookup, keep_completions=True,
                               done=load_done(args.out, config), on_case=save)
+    if not result["cases"]:
+        save.finish()
+        raise InputError(f"no view of the {len(objects)} meshes in {args.meshes} passed the "
+                         "paper's filter (>= 100 depth voxels, >= 80 % inside the truth); "
+                         "nothing was written")
     result["config"]["meshes"] = str(args.meshes)
     result["config"]["wall_s"] = time.perf_counter() - t0
     r = report(result, args.out)

@@ -176,6 +176,9 @@ def run_cli(args) -> int:
 
     if not Path(args.data).is_file():
         raise InputError(f"dataset {args.data} does not exist")
+    from ..io import check_outputs
+    check_outputs({"--out": args.out},
+                  {"--data": args.data, "--model": [m for m in args.model if Path(m).exists()]})
     unknown = [s for s in args.splits if s not in SPLITS]
     if unknown:
         raise InputError(f"unknown split(s) {unknown}; expected {', '.join(SPLITS)}")

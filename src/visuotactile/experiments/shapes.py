@@ -105,6 +105,13 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
     check_variant(variant)
     n_shapes = DEFAULT_SHAPES[variant] if n_shapes is None else int(n_shapes)
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out} is a file; the shapes experiment writes a folder")
+    parent = out.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise InputError(f"--out {out} lies under {parent}, which is a file, not a folder")
     out.mkdir(parents=True, exist_ok=True)
     data = out / f"shapes_{variant}.h5"
     t0 = time.perf_counter()

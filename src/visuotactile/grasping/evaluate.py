@@ -275,7 +275,7 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
 def run_cli(args) -> int:
     """``visuotactile grasp evaluate``."""
     from ..completion import parse_methods
-    from ..io import write_json_atomic, write_text_atomic
+    from ..io import check_outputs, write_json_atomic, write_text_atomic
     from ..models.checkpoint import model_split_lookup
     from ..objects.folder import load_mesh_folder
     from ..resume import CaseLog, load_done
@@ -283,6 +283,10 @@ def run_cli(args) -> int:
     methods = parse_methods(args.methods)
     if args.views < 1:
         raise InputError(f"--views must be at least 1; got {args.views}")
+    out = Path(args.out)
+    check_outputs({"--out": out, "its table": out.with_suffix(".md"),
+                   "its resume file": out.with_name(f".{out.name}.partial")},
+                  {"--meshes": args.meshes})
     n_execute = getattr(args, "grasps", N_EXECUTE)
     n_directions = getattr(args, "directions", N_DIRECTIONS)
     lift = not getattr(args, "no_lift", False)
@@ -303,6 +307,10 @@ def run_cli(args) -> int:
                              n_execute=n_execute, n_directions=n_directions, lift=lift,
                              split_lookup=model_split_lookup(), done=done, on_case=save,
                              protocol=protocol, moves=moves)
+    if not result["cases"]:
+        save.finish()
+        raise InputError(f"no view of the {len(objects)} meshes in {args.meshes} passed the "
+                         "paper's filter; nothing was written")
     result["config"]["meshes"] = str(args.meshes)
     result["config"]["wall_s"] = time.perf_counter() - t0
     write_json_atomic(out, result)
