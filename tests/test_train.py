@@ -329,3 +329,35 @@ def test_cli_hparam_reaches_the_architecture_and_bad_ones_are_refused(tmp_path, 
         cli_main(base + ["--out", str(tmp_path / "x.pt"), "--hparam", "refine"])
     assert exc.value.code == 2 and "expected KEY=VALUE" in capsys.readouterr().err
     assert not (tmp_path / "x.pt").exists()
+
+
+def test_augmented_runs_resume_and_use_workers_without_changing_the_draws(tmp_path):
+    # touch and mirror augmentation draw from (seed, item, step, slot): a resumed run, and a
+    # run whose items are loaded by worker processes, see exactly the same training views
+    import trimesh
+
+    from visuotactile.dataset.build import BuildConfig, build_dataset, mesh_specs
+
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    trimesh.creation.box((0.08, 0.1, 0.06)).export(meshes / "box.stl")
+    trimesh.creation.icosphere(3, radius=0.05).export(meshes / "ball.stl")
+    data = tmp_path / "d.h5"
+    build_dataset(mesh_specs(meshes=str(meshes)), data,
+                  BuildConfig(source="t", views_per_mesh=4, holdout_meshes=0.5, seed=1,
+                              touch_model="mixed", moves=[2, 4]), workers=1)
+    kw = dict(inputs="depth+tactile", channels="separate+offsets", hparams=SMALL, batch_size=4,
+              lr=1e-3, eval_every=2, eval_batches=1, seed=5, threads=1, touch_augment=True,
+              mirror_augment=True, touch_drop=0.3, progress=False, log=lambda *_: None)
+    straight = train(data, tmp_path / "a" / "m.pt", steps=6, **kw)
+    out = tmp_path / "b" / "m.pt"
+    train(data, out, steps=4, **kw)
+    resumed = train(data, out, steps=6, **kw)
+    workers = train(data, tmp_path / "c" / "m.pt", steps=6, workers=2, **kw)
+    for other in (resumed, workers):
+        for a, b in zip(straight.model.state_dict().values(), other.model.state_dict().values()):
+            torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+    # and the draws matter: the same batches with other augmentation train another network
+    other = train(data, tmp_path / "d" / "m.pt", steps=6, **dict(kw, touch_drop=0.9))
+    assert any(not torch.allclose(a, b) for a, b in zip(straight.model.state_dict().values(),
+                                                        other.model.state_dict().values()))

@@ -1,7 +1,7 @@
 """Where a network's 40^3 errors lie, relative to the object and to the touches.
 
 A maintainer's diagnostic for the geometric-shapes experiment (Watkins-Valls et al. 2019,
-Section IV): after the levers of ``docs/results/shapes.md`` the remaining errors are single
+Section IV): after the levers of ``docs/results/shapes/shapes.md`` the remaining errors are single
 voxels on the boundary, and what to try next depends on *which* boundary. For the views of
 one split of a triplet file it counts, per view, the wrong voxels (false positives and false
 negatives at 0.5)

@@ -41,6 +41,21 @@ def training_log(run: Path):
         return list(csv.DictReader(f))
 
 
+def evaluation_table(name: str, evaluations, command: str) -> list:
+    """Markdown lines: this method's mesh Jaccard@80 and Hausdorff per evaluation protocol."""
+    lines = ["## Per protocol, on the 12 holdout YCB meshes", "",
+             f"`{command}` (`PROTOCOL` one of the rows), mesh Jaccard 80^3 and mean Hausdorff "
+             "distance of this method against the truth:", "",
+             "| protocol | views | Jaccard 80^3 | Hausdorff mm |", "|---|---|---|---|"]
+    for item in evaluations:
+        protocol, _, path = item.partition("=")
+        res = json.loads(Path(path).read_text())
+        m = res["methods"][name]
+        lines.append(f"| {protocol} | {m['n']} | {m['jaccard_80']:.3f} | "
+                     f"{m['hausdorff_mm']:.2f} |")
+    return lines + [""]
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--name", required=True, choices=["cnn", "depth-cnn"])
@@ -49,6 +64,12 @@ def main(argv=None) -> int:
     p.add_argument("--command", required=True, help="the exact training command, for the card")
     p.add_argument("--data-commands", default="", help="the commands that built the data")
     p.add_argument("--max-views", type=int, default=1500, help="views scored per split")
+    p.add_argument("--evaluation", action="append", default=[], metavar="PROTOCOL=RESULTS.json",
+                   help="an 'evaluate' result of the shipped weights to tabulate in the card "
+                        "(repeatable; see --evaluation-command)")
+    p.add_argument("--evaluation-command", default="",
+                   help="the evaluate command that made the --evaluation files, for the card")
+    p.add_argument("--notes", default="", help="a paragraph for the card (what the data holds)")
     args = p.parse_args(argv)
 
     run = Path(args.run)
@@ -96,6 +117,10 @@ def main(argv=None) -> int:
              "(`visuotactile.models.symmetry`).", "",
              "Meshes held out of training (never seen): "
              + ", ".join(meta["mesh_splits"]["holdout_mesh"]) + ".", ""]
+    if args.notes:
+        card += [args.notes, ""]
+    if args.evaluation:
+        card += evaluation_table(args.name, args.evaluation, args.evaluation_command)
     out.with_suffix(".md").write_text("\n".join(card))
     print("\n".join(card))
     return 0

@@ -410,8 +410,10 @@ def read_mesh(path) -> trimesh.Trimesh:
         # instead of being dropped silently by trimesh's processing
         loaded = trimesh.load_mesh(path, file_type=ext[1:], process=False)
     except Exception as exc:  # parsers raise assorted errors on corrupt input
+        detail = " ".join(str(exc).split())
+        detail = detail if len(detail) <= 160 else detail[:157] + "..."
         raise InputError(f"{path}: cannot read as a {ext[1:].upper()} mesh "
-                         f"({type(exc).__name__}: {exc})") from exc
+                         f"({type(exc).__name__}: {detail})") from exc
     if isinstance(loaded, trimesh.Scene):
         loaded = loaded.to_geometry()
     faces = np.asarray(getattr(loaded, "faces", np.empty((0, 3))))
@@ -423,6 +425,10 @@ def read_mesh(path) -> trimesh.Trimesh:
         bad = int((~np.isfinite(vertices).all(axis=1)).sum())
         raise InputError(f"{path}: {bad} of {len(vertices)} vertices have non-finite "
                          "coordinates; expected finite x, y, z")
+    if faces.ndim != 2 or faces.shape[1] != 3 or faces.min() < 0 \
+            or faces.max() >= len(vertices):
+        raise InputError(f"{path}: its faces refer to vertices it does not have (damaged "
+                         f"file; {len(vertices)} vertices, face indices up to {faces.max()})")
     return trimesh.Trimesh(vertices=vertices, faces=faces, process=True)
 
 

@@ -82,3 +82,44 @@ def test_evaluate_cli_resumes_from_finished_cases(tmp_path):
     assert reused == [marker]                       # taken from the resume file, not recomputed
     assert res["methods"]["convex-hull"]["n"] == 1  # the rest computed
     assert not partial.exists()
+
+
+def test_live_protocol_touch_curve(tmp_path, capsys):
+    d = tmp_path / "meshes"
+    d.mkdir()
+    trimesh.creation.box((0.08, 0.11, 0.06)).export(d / "box.stl")
+    out = tmp_path / "curve.json"
+    rc = main(["evaluate", "--meshes", str(d), "--views", "2", "--methods",
+               "partial,convex-hull", "--protocol", "live", "--moves", "0,2,6",
+               "--out", str(out)])
+    assert rc == 0
+    res = json.loads(out.read_text())
+    assert res["config"]["protocol"] == "live" and res["config"]["noise"] == "kinect"
+    assert res["config"]["touch"] == "hand" and res["config"]["moves"] == [0, 2, 6]
+    assert sorted(res["touch_curve"]) == ["0", "2", "6"]
+    assert {c["moves"] for c in res["cases"]} == {0, 2, 6}
+    assert len(res["cases"]) == 2 * 2 * 3
+    # the summary table is that of the most moves; touch makes the hull better, not worse
+    curve = res["touch_curve"]
+    assert res["methods"] == curve["6"]
+    assert curve["6"]["convex-hull"]["jaccard_80"] > curve["0"]["convex-hull"]["jaccard_80"]
+    assert (tmp_path / "curve_touch_curve.png").stat().st_size > 1000
+    assert "against guarded moves" in (tmp_path / "curve.md").read_text()
+    # moves count the hand's guarded moves: refused with Algorithm 1's touches
+    assert main(["evaluate", "--meshes", str(d), "--protocol", "clean", "--moves", "2",
+                 "--out", str(tmp_path / "x.json")]) == 2
+    assert "guarded moves" in capsys.readouterr().err
+    assert main(["evaluate", "--meshes", str(d), "--protocol", "hand", "--moves", "two",
+                 "--out", str(tmp_path / "x.json")]) == 2
+    assert not (tmp_path / "x.json").exists()
+
+
+def test_protocols_share_the_views_and_differ_in_sensing():
+    box = trimesh.creation.box((0.08, 0.11, 0.06))
+    runs = {p: evaluate_objects([("box", box)], views=1, seed=3, methods=["convex-hull"],
+                                protocol=p, moves=4) for p in ("clean", "noisy", "hand", "live")}
+    views = {p: r["cases"][0]["view"] for p, r in runs.items()}
+    assert len(set(views.values())) == 1
+    assert runs["noisy"]["config"]["noise"] == "kinect" and runs["hand"]["config"]["touch"] == "hand"
+    with pytest.raises(ValueError, match="protocol"):
+        evaluate_objects([("box", box)], views=1, methods=["partial"], protocol="outdoor")

@@ -29,6 +29,11 @@ __all__ = ["Completion", "Stopwatch", "register", "METHODS", "complete", "check_
 MIN_DEPTH_POINTS = 10
 #: largest extent (metres) a depth cloud of one object may have; more means millimetres
 MAX_EXTENT = 2.0
+#: depth points a completion uses at most: a denser cloud is subsampled (seeded, with a
+#: warning) once its grid is placed; 250,000 points are some 25 per occupied voxel
+MAX_DEPTH_POINTS = 250_000
+#: a gap this wide (metres) splitting the depth cloud along an axis suggests two objects
+OBJECT_GAP = 0.10
 
 #: registry: method name -> function (filled by :func:`register`)
 METHODS: dict[str, Callable[..., "Completion"]] = {}
@@ -122,6 +127,21 @@ def _finite_cloud(points, name: str, warnings: list) -> np.ndarray:
     return pts[finite]
 
 
+def _largest_gap(points: np.ndarray, min_share: float = 0.05):
+    """``(axis, width)`` of an empty slab wider than :data:`OBJECT_GAP` that splits the cloud
+    into two groups of at least ``min_share`` of its points each, or None."""
+    n = len(points)
+    lo, hi = int(np.ceil(min_share * n)), int(np.floor((1 - min_share) * n))
+    if hi <= lo:
+        return None
+    for axis in range(3):
+        x = np.sort(points[:, axis])
+        gaps = np.diff(x[lo - 1:hi])
+        if len(gaps) and gaps.max() > OBJECT_GAP:
+            return axis, float(gaps.max())
+    return None
+
+
 def check_inputs(depth_points, tactile_points=None):
     """Validate the clouds of a completion and place the grid.
 
@@ -164,6 +184,16 @@ def check_inputs(depth_points, tactile_points=None):
                          "must be in the camera's optical frame (+z away from the camera), "
                          "or pass camera_pose")
     grid = VoxelGrid.from_points(depth)
+    if len(depth) > MAX_DEPTH_POINTS:
+        warnings.append(f"used {MAX_DEPTH_POINTS:,} of the {len(depth):,} depth points "
+                        "(a random subset, to bound time and memory)")
+        rng = np.random.default_rng(0)
+        depth = depth[np.sort(rng.choice(len(depth), MAX_DEPTH_POINTS, replace=False))]
+    gap = _largest_gap(depth)
+    if gap is not None:
+        warnings.append(f"the depth cloud falls apart into two groups {gap[1]:.2f} m apart "
+                        f"along {'xyz'[gap[0]]}: it looks like more than one object; the "
+                        "completion treats it as one")
 
     tactile = np.zeros((0, 3))
     if tactile_points is not None:
@@ -184,13 +214,43 @@ def check_inputs(depth_points, tactile_points=None):
 
 
 def _check_options(method: str, options: dict) -> None:
-    """Unknown option names are a user error, not a TypeError deep inside a method."""
+    """Unknown option names, and values of the wrong kind, are a user error, not a TypeError
+    deep inside a method (nor ``symmetric="no"`` read as true)."""
     params = inspect.signature(METHODS[method]).parameters
     known = [p.name for p in params.values() if p.kind is p.KEYWORD_ONLY]
     unknown = sorted(set(options) - set(known))
     if unknown:
         raise InputError(f"method {method!r} has no option {', '.join(map(repr, unknown))}; "
                          f"its options are {', '.join(known) or 'none'}")
+    for name, value in options.items():
+        kind = str(params[name].annotation)
+        number = isinstance(value, (int, float, np.integer, np.floating)) \
+            and not isinstance(value, (bool, np.bool_))
+        if kind == "bool" and not isinstance(value, (bool, np.bool_)):
+            raise InputError(f"option {name} of method {method!r} must be True or False; "
+                             f"got {value!r}")
+        if kind in ("int", "float") and not number:
+            raise InputError(f"option {name} of method {method!r} must be a number; "
+                             f"got {value!r}")
+        if kind == "str" and not isinstance(value, str):
+            raise InputError(f"option {name} of method {method!r} must be a string; "
+                             f"got {value!r}")
+
+
+def _rigid(camera_pose) -> np.ndarray:
+    """``camera_pose`` as a checked rigid 4x4 transform."""
+    try:
+        pose = np.asarray(camera_pose, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError("camera_pose must be a 4x4 array of numbers") from None
+    if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
+        raise InputError(f"camera_pose must be a finite 4x4 transform; got shape {pose.shape}")
+    R = pose[:3, :3]
+    if not (np.allclose(pose[3], [0, 0, 0, 1], atol=1e-6)
+            and np.allclose(R @ R.T, np.eye(3), atol=1e-4) and np.linalg.det(R) > 0):
+        raise InputError("camera_pose must be a rigid transform (a rotation and a translation, "
+                         "last row 0 0 0 1), camera to the clouds' frame")
+    return pose
 
 
 def _transform(points: np.ndarray, T: np.ndarray) -> np.ndarray:
@@ -235,14 +295,13 @@ def complete(depth_points, tactile_points=None, method: str = "cnn", camera_pose
     _check_options(method, options)
     pose = None
     if camera_pose is not None:
-        pose = np.asarray(camera_pose, dtype=np.float64)
-        if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
-            raise InputError(f"camera_pose must be a finite 4x4 transform; got shape {pose.shape}")
+        pose = _rigid(camera_pose)
         inv = np.linalg.inv(pose)
-        depth_points = _transform(np.asarray(depth_points, dtype=np.float64).reshape(-1, 3), inv)
+        # the shapes are checked before the move: a (3, N) array must not be reshaped
+        # into nonsense
+        depth_points = _transform(_finite_cloud(depth_points, "depth", []), inv)
         if tactile_points is not None:
-            tactile_points = _transform(
-                np.asarray(tactile_points, dtype=np.float64).reshape(-1, 3), inv)
+            tactile_points = _transform(_finite_cloud(tactile_points, "tactile", []), inv)
     sw = Stopwatch()
     with sw("validate"):
         depth, tactile, grid, warnings = check_inputs(depth_points, tactile_points)

@@ -29,6 +29,10 @@ __all__ = ["DepthImage", "depth_image", "observation_bounds", "touch_bounds"]
 
 #: projected points used to estimate the pixel pitch (more adds time, not accuracy)
 _PITCH_SAMPLES = 2000
+#: the longest side of a re-rasterised depth image, pixels: a cloud denser than a camera's
+#: own pixels (a fused or resampled one) is rasterised no finer, which bounds the memory
+#: and time of the distance transforms
+MAX_IMAGE_SIDE = 640
 
 
 @dataclass(frozen=True)
@@ -139,6 +143,7 @@ def depth_image(points, pitch: float | None = None, pad: int = 2) -> DepthImage:
     ab = pts[:, :2] / pts[:, 2:3]
     if pitch is None:
         pitch = _pitch(ab)
+    pitch = max(float(pitch), float(np.ptp(ab, axis=0).max()) / MAX_IMAGE_SIDE)
     lo = ab.min(axis=0) - pad * pitch
     idx = np.rint((ab - lo) / pitch).astype(np.int64)
     shape = tuple(idx.max(axis=0) + pad + 1)

@@ -138,7 +138,7 @@ class GaussianProcessSurface:
 @register("gpis")
 def complete_gpis(depth, tactile, grid, sw, *, M: int = 300, s: float = 0.001, d: float = 0.0005,
                   n: int = 100, k: int = 12, tactile_normals: str = "camera",
-                  refine: bool = True, seed=0) -> Completion:
+                  refine: bool = True, seed=0, max_touches: int = 300) -> Completion:
     """Gaussian process implicit surface of the depth and tactile points.
 
     Parameters
@@ -165,6 +165,10 @@ def complete_gpis(depth, tactile, grid, sw, *, M: int = 300, s: float = 0.001, d
         Evaluate coarse-to-fine (exact near the surface); False evaluates every sample.
     seed : int or numpy.random.Generator
         For the downsampling.
+    max_touches : int
+        Touches kept at most (uniformly at random, with a warning): the GP's memory and time
+        grow with the square and the cube of its points, and a few hundred touches already
+        pin the surface far more densely than the paper's 6 guarded moves.
 
     Returns
     -------
@@ -177,6 +181,13 @@ def complete_gpis(depth, tactile, grid, sw, *, M: int = 300, s: float = 0.001, d
         raise InputError(f"GPIS needs n >= 2, M >= 3, s >= 0 and d > 0; got n={n}, M={M}, "
                          f"s={s}, d={d}")
     rng = np.random.default_rng(seed)
+    warnings = []
+    if max_touches < 0:
+        raise InputError(f"max_touches must be >= 0; got {max_touches}")
+    if len(tactile) > max_touches:
+        warnings.append(f"GPIS kept {max_touches} of the {len(tactile)} touches (at random), "
+                        "to bound its memory")
+        tactile = tactile[np.sort(rng.choice(len(tactile), max_touches, replace=False))]
     with sw("normals"):
         keep = depth if len(depth) <= M else depth[np.sort(rng.choice(len(depth), M, replace=False))]
         normals = estimate_normals(depth, keep, k=k)
@@ -205,5 +216,6 @@ def complete_gpis(depth, tactile, grid, sw, *, M: int = 300, s: float = 0.001, d
         t = (np.arange(grid.dim) + 0.5) * grid.voxel_size / h[0] - 0.5
         coords = np.stack(np.meshgrid(t, t, t, indexing="ij")).reshape(3, -1)
         occ = ndimage.map_coordinates(inside, coords, order=1, mode="nearest").reshape(grid.shape) > 0
-    warnings = [] if len(mesh.faces) else ["the GP mean has no zero crossing in the grid"]
+    if not len(mesh.faces):
+        warnings.append("the GP mean has no zero crossing in the grid")
     return Completion(mesh=mesh, method="gpis", grid=grid, occupancy=occ, warnings=warnings)

@@ -68,24 +68,32 @@ def open_dataset(path):
     except (OSError, FileNotFoundError, ValueError) as exc:
         raise InputError(f"cannot read dataset {path}: {exc}; expected an HDF5 file written "
                          "by 'visuotactile dataset build'") from None
-    if "views" not in f or "format_version" not in f.attrs:
+    try:
+        problem = _structure(f, path)
+    except (KeyError, RuntimeError, OSError, ValueError, TypeError) as exc:
+        # h5py's own report on a file whose object headers were overwritten
+        problem = f"damaged ({' '.join(str(exc).split())})"
+    if problem:
         f.close()
-        raise InputError(f"{path} is not a visuotactile triplet file (no /views group)")
+        raise InputError(f"{path} is not a readable visuotactile triplet file: {problem}")
+    return f
+
+
+def _structure(f, path) -> str:
+    """What is wrong with an open HDF5 file as a triplet file, or ''."""
+    if "views" not in f or "format_version" not in f.attrs:
+        return "no /views group (not a triplet file)"
     try:
         v = int(f.attrs["format_version"])
     except (TypeError, ValueError):
-        f.close()
-        raise InputError(f"{path} has a damaged format_version attribute; expected an "
-                         "integer") from None
+        return "a damaged format_version attribute; expected an integer"
     if v != FORMAT_VERSION:
-        f.close()
-        raise InputError(f"{path} has format version {v}; this version reads {FORMAT_VERSION}")
+        return f"format version {v}; this version reads {FORMAT_VERSION}"
     problem = _damage(f)
     if problem:
-        f.close()
-        raise InputError(f"{path} is a damaged or incomplete triplet file: {problem}; rebuild "
-                         "it with 'visuotactile dataset build'")
-    return f
+        return (f"damaged or incomplete: {problem}; rebuild it with 'visuotactile dataset "
+                "build'")
+    return ""
 
 
 #: what every reader of a triplet file relies on: dataset -> (dtype kind, row shape)
@@ -95,7 +103,10 @@ REQUIRED = {"views/depth": ("u", (8000,)), "views/tactile": ("u", (8000,)),
 #: what the builder writes besides, checked where present
 OPTIONAL = {"views/grid_center": ("f", (3,)), "views/voxel_size": ("f", ()),
             "views/touch_points": ("f", None), "views/touch_move": ("i", None),
-            "views/touch_model": ("u", ()), "views/distance": ("f", ())}
+            "views/touch_model": ("u", ()), "views/distance": ("f", ()),
+            "views/view_index": ("i", ()), "views/rpy": ("f", (3,)),
+            "views/object_to_camera": ("f", (4, 4)), "meshes/status": (None, ()),
+            "meshes/n_views": ("i", ()), "meshes/n_rendered": ("i", ())}
 
 
 def _damage(f) -> str:
@@ -126,8 +137,9 @@ def _damage(f) -> str:
                 return f"/{name} has {len(d)} rows; the other views arrays have {n}"
             n = len(d)
     n_meshes = len(f["meshes/name"])
-    if len(f["meshes/split"]) != n_meshes:
-        return "/meshes/split and /meshes/name differ in length"
+    for name in ("meshes/split", "meshes/status", "meshes/n_views", "meshes/n_rendered"):
+        if name in f and len(f[name]) != n_meshes:
+            return f"/{name} and /meshes/name differ in length"
     try:
         index = f["views/mesh_index"][()]
         split = f["views/split"][()]
@@ -235,8 +247,8 @@ class reading:
         return self
 
     def __exit__(self, kind, exc, tb):
-        if kind is not None and issubclass(kind, OSError) and not issubclass(
-                kind, FileNotFoundError):
+        if kind is not None and issubclass(kind, (OSError, RuntimeError, KeyError)) and \
+                not issubclass(kind, FileNotFoundError):
             raise InputError(f"{self.path} is damaged: a stored array cannot be read "
                              f"({' '.join(str(exc).split())}); rebuild it with 'visuotactile "
                              "dataset build'") from None

@@ -34,9 +34,12 @@ def dataset_info(path) -> dict:
         split = f["views/split"][:]
         mesh_index = f["views/mesh_index"][:]
         counts = {k: _popcount(f[f"views/{k}"][:]) for k in ("depth", "tactile", "truth")}
-        status = [s.decode() if isinstance(s, bytes) else s for s in f["meshes/status"][:]]
         names = [s.decode() if isinstance(s, bytes) else s for s in f["meshes/name"][:]]
-        n_rendered = int(f["meshes/n_rendered"][:].sum())
+        # older or hand-made files may lack the build's bookkeeping
+        status = ([s.decode() if isinstance(s, bytes) else s for s in f["meshes/status"][:]]
+                  if "status" in f["meshes"] else ["ok"] * len(names))
+        n_rendered = (int(f["meshes/n_rendered"][:].sum()) if "n_rendered" in f["meshes"]
+                      else int(len(split)))
         has_offsets = "depth_offsets" in f["views"]
         codes, moves = read_touch_model(f)
         distance = f["views/distance"][:] if "distance" in f["views"] else np.ones(len(split))

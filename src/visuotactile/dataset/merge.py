@@ -52,6 +52,12 @@ def merge_datasets(inputs, out) -> dict:
     touch_points, touch_move, touch_model, distance = [], [], [], []
     for p in inputs:
         with open_dataset(p) as f, reading(p):
+            missing = [f"/views/{k}" for k in VIEW_FIELDS + ("touch_points",)
+                       if k not in f["views"]]
+            missing += [f"/meshes/{k}" for k in MESH_FIELDS if k not in f["meshes"]]
+            if missing:
+                raise InputError(f"{p} lacks {', '.join(missing)}, which a merged file keeps; "
+                                 "merge files written by 'visuotactile dataset build'")
             configs.append(read_config(f))
             # each source keeps its own touch model per view (older files: Algorithm 1, 1 m)
             codes, moves = read_touch_model(f)
@@ -71,11 +77,13 @@ def merge_datasets(inputs, out) -> dict:
             offset += len(f["meshes/name"])
     touches = {c.get("touches") for c in configs}
     if len(touches) != 1:
-        raise InputError(f"inputs were built with different touch counts {sorted(touches)}; "
+        counts = sorted(map(str, touches))
+        raise InputError(f"inputs were built with different touch counts {counts}; "
                          "merge files built with the same --touches")
     truths = {c.get("truth") for c in configs}
     if len(truths) != 1:
-        raise InputError(f"inputs were voxelised differently {sorted(truths)}; rebuild the "
+        rules = sorted(map(str, truths))
+        raise InputError(f"inputs were voxelised differently {rules}; rebuild the "
                          "older files so that every ground truth is voxelised the same way")
     names = np.concatenate(meshes["name"])
     if len(set(names.tolist())) != len(names):

@@ -20,7 +20,7 @@ are less exact than depth and partly repeat what the camera saw, and a network t
 them apart can learn how much to trust each.
 On the geometric shapes (Section IV) the full-width depth + touch ``vtnet`` reaches 0.972
 holdout-mesh Jaccard with offsets against 0.969 without, after the same 6,000 steps, and
-was ahead at 59 of the run's 60 evaluations (``docs/results/hypotheses_results_offsets.md``).
+was ahead at 59 of the run's 60 evaluations (``docs/results/shapes/hypotheses_results_offsets.md``).
 """
 from __future__ import annotations
 

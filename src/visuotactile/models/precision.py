@@ -10,7 +10,7 @@ float32 ones; there the activations are also kept channels-last
 (``torch.channels_last_3d``), the layout those kernels read without reordering.
 
 Measured on this project's 2-core machine (a Xeon with AMX; ``benchmarks/bench_models.py``,
-``docs/results/bench_models.txt``): ``vtnet`` at width 1 trains at 107 grids a second
+``docs/results/benchmarks/bench_models.txt``): ``vtnet`` at width 1 trains at 107 grids a second
 instead of 46 and runs one grid's forward pass in 4.9 ms instead of 26; at width 2, 37
 instead of 12. On the geometric shapes a width-0.5 network trained for 1000 steps in either
 precision scored the same holdout-mesh Jaccard to 0.0004 at every evaluation, and 0.9351

@@ -23,7 +23,7 @@ shipped ``cnn`` gains 0.015 of 40^3 Jaccard on fresh views of the YCB meshes it 
 (0.790 to 0.805, better on 82 % of views) and the geometric-shapes network 0.004 (0.969 to
 0.973 on its holdout meshes, better on 89 %), for eight forward passes batched into one:
 about twice the time of one pass at batch 1 on two cores (``benchmarks/bench_symmetry.py``,
-``docs/results/bench_symmetry.txt``).
+``docs/results/benchmarks/bench_symmetry.txt``).
 
 Examples
 --------
