@@ -98,9 +98,16 @@ def test_hausdorff_of_nested_cubes_matches_the_closed_form():
 
 
 def test_hausdorff_weights_directions_by_sample_count():
-    a, b = sphere(0.05), sphere(0.06)
-    few = metrics.hausdorff(a, b, n_samples=0)     # vertices only, the same count each way
-    assert few.mean == pytest.approx((few.a_to_b + few.b_to_a) / 2)
+    # vertices only (n_samples=0): 642 samples one way, 8 the other, so the weighted mean
+    # lies far from the plain mean of the two directions
+    a = trimesh.creation.icosphere(3, radius=0.05)
+    b = trimesh.creation.box((0.2, 0.2, 0.2))
+    d = metrics.hausdorff(a, b, n_samples=0)
+    na, nb = len(a.vertices), len(b.vertices)
+    assert (na, nb) == (642, 8)
+    weighted = (na * d.a_to_b + nb * d.b_to_a) / (na + nb)
+    assert d.mean == pytest.approx(weighted, rel=1e-9)
+    assert abs(d.mean - (d.a_to_b + d.b_to_a) / 2) > 0.01   # the plain mean would be caught
 
 
 def test_hausdorff_is_reproducible_and_seeded():

@@ -62,9 +62,21 @@ def mean_bce(net, ds):
     return float(-(y * p.log() + (1 - y) * (1 - p).log()).mean())
 
 
+def untrained_bce(splits, seed=0):
+    """The loss of the network the trainer starts from: initialised as it does, with its
+    output prior set to the mean occupancy, and trained zero steps.  The prior alone lowers
+    the loss a great deal (0.17 to 0.07 here), so only a loss below this one shows that the
+    optimizer steps learned anything."""
+    from visuotactile.train import _mean_occupancy
+
+    torch.manual_seed(seed)
+    net = build_model("vtnet", 1, **SMALL)
+    net.init_output_prior(_mean_occupancy(splits["train"], seed))
+    return mean_bce(net, splits["train"])
+
+
 def test_a_few_steps_lower_the_loss(splits, tmp_path):
-    torch.manual_seed(0)
-    before = mean_bce(build_model("vtnet", 1, **SMALL), splits["train"])
+    before = untrained_bce(splits)
     res = train(splits, tmp_path / "m.pt", hparams=SMALL, steps=30, batch_size=8, lr=3e-3,
                 eval_every=10, eval_batches=1, seed=0, threads=1)
     after = mean_bce(res.model, splits["train"])
@@ -82,16 +94,15 @@ def test_a_few_steps_lower_the_loss(splits, tmp_path):
 
 
 def learns_and_is_not_resumed_without(splits, tmp_path, **setting):
-    """Train 30 steps with ``setting`` (it must lower the loss), then check that the same run
+    """Train 60 steps with ``setting`` (it must lower the loss), then check that the same run
     without it refuses to resume; returns the trained run's best checkpoint."""
-    torch.manual_seed(0)
-    before = mean_bce(build_model("vtnet", 1, **SMALL), splits["train"])
+    before = untrained_bce(splits)
     kw = dict(hparams=SMALL, batch_size=8, lr=3e-3, eval_every=10, eval_batches=1, seed=0,
               threads=1)
-    res = train(splits, tmp_path / "m.pt", steps=30, **setting, **kw)
+    res = train(splits, tmp_path / "m.pt", steps=60, **setting, **kw)
     assert mean_bce(res.model, splits["train"]) < 0.85 * before
     with pytest.raises(InputError, match="another configuration"):
-        train(splits, tmp_path / "m.pt", steps=40, **kw)
+        train(splits, tmp_path / "m.pt", steps=70, **kw)
     return load_model(res.out)
 
 

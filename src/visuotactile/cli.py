@@ -38,21 +38,16 @@ def _hparam(text: str) -> tuple[str, object]:
         pass  # a bare word stays a string
     return key.strip(), value
 
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="visuotactile",
-        description="Visuo-tactile shape completion and grasp planning (ICRA 2019, reimplemented).")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    sub.required = True
-
-    # ---------------------------------------------------------------- demo
+def _add_demo(sub) -> None:
+    """``visuotactile demo``."""
     p = sub.add_parser("demo", help="run the main job on built-in procedural objects")
     p.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the objects and views (default 0)")
     p.set_defaults(func=_dispatch("experiments.demo"))
 
-    # ---------------------------------------------------------------- dataset
+
+def _add_dataset(sub) -> None:
+    """``visuotactile dataset build|info|merge``."""
     p = sub.add_parser("dataset", help="build or inspect a triplet dataset (HDF5)")
     dsub = p.add_subparsers(dest="dataset_command", metavar="ACTION")
     dsub.required = True
@@ -70,7 +65,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="fraction of meshes kept out of training (default 0.2)")
     b.add_argument("--holdout-views", type=float, default=0.2, metavar="FRACTION",
                    help="fraction of training meshes' views kept as holdout views (default 0.2)")
-    b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--seed", type=int, default=0,
+                   help="seed of every draw: splits, views, noise, touches (default 0)")
     b.add_argument("--workers", type=int, default=None, help="worker processes (default: CPU count)")
     b.add_argument("--noise", choices=["none", "kinect", "mixed"], default="none",
                    help="depth noise: none, the Kinect model, or either drawn per view")
@@ -88,27 +84,33 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default 1.0, the paper's)")
     b.set_defaults(func=_dispatch("dataset.build"))
     i = dsub.add_parser("info", help="counts per split, occupancy statistics, build configuration")
-    i.add_argument("file")
+    i.add_argument("file", help="a triplet FILE.h5")
     i.set_defaults(func=_dispatch("dataset.info"))
     mg = dsub.add_parser("merge", help="concatenate triplet files (each keeps its splits)")
     mg.add_argument("inputs", nargs="+", help="two or more FILE.h5")
     mg.add_argument("--out", required=True, help="merged FILE.h5")
     mg.set_defaults(func=_dispatch("dataset.merge"))
 
-    # ---------------------------------------------------------------- train
+
+def _add_train(sub) -> None:
+    """``visuotactile train``."""
     p = sub.add_parser("train", help="train a completion network")
     p.add_argument("--data", required=True, help="dataset FILE.h5")
-    p.add_argument("--inputs", choices=["depth", "tactile", "depth+tactile"], default="depth+tactile")
+    p.add_argument("--inputs", choices=["depth", "tactile", "depth+tactile"], default="depth+tactile",
+                   help="which sensors the network sees (default depth+tactile)")
     p.add_argument("--out", required=True, help="output MODEL.pt")
     p.add_argument("--arch", default=None, help="architecture name (default: the project's own)")
-    p.add_argument("--steps", type=int, default=None)
-    p.add_argument("--batch-size", type=int, default=32)
+    p.add_argument("--steps", type=int, default=None,
+                   help="optimizer steps (default: the architecture's; may grow on a resume)")
+    p.add_argument("--batch-size", type=int, default=32, help="views per step (default 32)")
     p.add_argument("--lr", type=float, default=None,
                    help="Adam's learning rate (default: the architecture's; 1e-4, the paper's, "
                         "for varley2017)")
     p.add_argument("--schedule", choices=["constant", "cosine"], default="constant",
                    help="learning rate: constant (the paper) or cosine decay to zero at --steps")
-    p.add_argument("--eval-every", type=int, default=None)
+    p.add_argument("--eval-every", type=int, default=None,
+                   help="steps between evaluations and best-checkpoint choices (default 100, "
+                        "the original's epoch)")
     p.add_argument("--channels", choices=["merged", "separate", "offsets", "separate+offsets"],
                    default="merged",
                    help="one merged occupancy channel (the paper), depth and touch as two "
@@ -118,9 +120,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--width", type=float, default=None, help="width factor of the architecture")
     p.add_argument("--hparam", type=_hparam, action="append", default=[], metavar="KEY=VALUE",
                    help="another hyper-parameter of the architecture, e.g. refine=1 (repeatable)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the initial weights, batches and augmentation (default 0)")
     p.add_argument("--device", default=None, help="torch device (default: cuda if present)")
-    p.add_argument("--threads", type=int, default=None)
+    p.add_argument("--threads", type=int, default=None,
+                   help="CPU threads of torch (default: torch's; not part of the run, so a "
+                        "resume may change it)")
     p.add_argument("--touch-augment", action="store_true",
                    help="fresh touches for each training view at every access: new Algorithm 1 "
                         "touches, or a random subset of the recorded guarded moves")
@@ -137,11 +142,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "AVX512-BF16 or AMX (weights stay float32)")
     p.set_defaults(func=_dispatch("train"))
 
-    # ---------------------------------------------------------------- complete
+
+def _add_complete(sub) -> None:
+    """``visuotactile complete``."""
     p = sub.add_parser("complete", help="complete a shape from a depth cloud and optional touches")
     p.add_argument("--depth", required=True, help="depth CLOUD (.ply, .pcd, .xyz, .npy), camera frame, metres")
     p.add_argument("--tactile", default=None, help="tactile CLOUD")
-    p.add_argument("--method", default="cnn")
+    p.add_argument("--method", default="cnn",
+                   help="cnn (the paper's), depth-cnn, partial, convex-hull or gpis (default cnn)")
     p.add_argument("--model", action="append", default=None, metavar="MODEL.pt",
                    help="the network (default: the shipped weights); repeat it to complete "
                         "with the mean of several (an ensemble)")
@@ -155,17 +163,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--report", default=None, help="write a JSON report with timings")
     p.set_defaults(func=_dispatch("completion.command"))
 
-    # ---------------------------------------------------------------- evaluate
+
+def _add_scoring(sub) -> None:
+    """``visuotactile score`` and ``visuotactile evaluate``."""
     p = sub.add_parser("score", help="40^3 Jaccard of networks (and of their ensemble) on the "
                                      "splits of a triplet file")
     p.add_argument("--model", action="append", required=True, metavar="MODEL",
                    help="a checkpoint or shipped name; repeat to score several networks and "
                         "the mean of their probabilities")
     p.add_argument("--data", required=True, help="triplet FILE.h5")
-    p.add_argument("--splits", nargs="+", default=["train", "holdout_view", "holdout_mesh"])
+    p.add_argument("--splits", nargs="+", default=["train", "holdout_view", "holdout_mesh"],
+                   help="splits to score (default: all three)")
     p.add_argument("--symmetric", action="store_true",
                    help="average each network over the grid's 8 mirror images")
-    p.add_argument("--precision", choices=["fp32", "bf16"], default="fp32")
+    p.add_argument("--precision", choices=["fp32", "bf16"], default="fp32",
+                   help="arithmetic of the networks (see 'complete --precision')")
     p.add_argument("--max-views", type=int, default=None,
                    help="score an evenly spaced subset of at most this many views per split")
     p.add_argument("--out", default=None, help="also write the scores as JSON here")
@@ -192,6 +204,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "e.g. 0,1,2,4,6,10, give a touch curve (table and figure)")
     p.add_argument("--contact-error", type=float, default=0.003, metavar="METRES",
                    help="the hand's contact-localisation error, per axis (default 0.003)")
+    p.add_argument("--model", action="append", default=[], metavar="METHOD=MODEL.pt",
+                   help="complete a network method with these weights instead of the shipped "
+                        "ones, e.g. cnn=runs/cnn.pt (repeatable)")
     p.add_argument("--split", choices=["all", "holdout_mesh", "train_mesh", "unseen_mesh"],
                    default="all",
                    help="only the meshes of this split of the shipped cnn's training data, e.g. "
@@ -199,7 +214,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="RESULTS.json")
     p.set_defaults(func=_dispatch("experiments.evaluate"))
 
-    # ---------------------------------------------------------------- grasp
+
+def _add_grasp(sub) -> None:
+    """``visuotactile grasp evaluate``."""
     p = sub.add_parser("grasp", help="grasp experiments")
     gsub = p.add_subparsers(dest="grasp_command", metavar="ACTION")
     gsub.required = True
@@ -223,7 +240,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="skip the MuJoCo lift test (Table V's lift success)")
     g.set_defaults(func=_dispatch("grasping.evaluate"))
 
-    # ---------------------------------------------------------------- experiment
+
+def _add_experiment(sub) -> None:
+    """``visuotactile experiment shapes``."""
     p = sub.add_parser("experiment", help="reproduce one of the paper's experiments")
     esub = p.add_subparsers(dest="experiment_command", metavar="NAME")
     esub.required = True
@@ -234,15 +253,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the paper's few geometry hypotheses (256 objects), or random sizes")
     e.add_argument("--shapes", type=int, default=None,
                    help="number of objects (default: all 256 hypotheses, or 300 continuous)")
-    e.add_argument("--views-per-mesh", type=int, default=20)
+    e.add_argument("--views-per-mesh", type=int, default=20,
+                   help="views of each shape in the dataset (default 20)")
     e.add_argument("--steps", type=int, default=6000, help="steps of the depth+tactile network")
     e.add_argument("--single-steps", type=int, default=2000,
                    help="steps of the touch-only and depth-only networks")
-    e.add_argument("--lr", type=float, default=1e-3)
-    e.add_argument("--schedule", choices=["constant", "cosine"], default="cosine")
+    e.add_argument("--lr", type=float, default=1e-3, help="Adam's learning rate (default 1e-3)")
+    e.add_argument("--schedule", choices=["constant", "cosine"], default="cosine",
+                   help="learning-rate schedule (default cosine)")
     e.add_argument("--modes", nargs="+", choices=["tactile", "depth", "depth+tactile"],
                    default=None, help="train and score only these input modes")
-    e.add_argument("--arch", default=None)
+    e.add_argument("--arch", default=None,
+                   help="network architecture (default: the project's vtnet)")
     e.add_argument("--width", type=float, default=1.0,
                    help="width factor of the depth+tactile network")
     e.add_argument("--single-width", type=float, default=0.5,
@@ -255,13 +277,28 @@ def build_parser() -> argparse.ArgumentParser:
                    help="input channel layout of every network (see 'train --channels')")
     e.add_argument("--loss", choices=["bce", "bce+lovasz"], default="bce",
                    help="training loss of every network (see 'train --loss')")
-    e.add_argument("--seed", type=int, default=0)
-    e.add_argument("--workers", type=int, default=2)
-    e.add_argument("--threads", type=int, default=None)
+    e.add_argument("--seed", type=int, default=0, help="seed of the data and the networks")
+    e.add_argument("--workers", type=int, default=2,
+                   help="dataset build worker processes (default 2)")
+    e.add_argument("--threads", type=int, default=None, help="CPU threads of torch")
     e.add_argument("--precision", choices=["fp32", "bf16"], default="fp32",
                    help="training arithmetic (see 'train --precision'); scored in float32")
     e.set_defaults(func=_dispatch("experiments.shapes"))
 
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="visuotactile",
+        description="Visuo-tactile shape completion and grasp planning (ICRA 2019, reimplemented).")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    _add_demo(sub)
+    _add_dataset(sub)
+    _add_train(sub)
+    _add_complete(sub)
+    _add_scoring(sub)
+    _add_grasp(sub)
+    _add_experiment(sub)
     return parser
 
 
@@ -282,6 +319,8 @@ def _command_name(args) -> str:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    import shlex
+    args.command_line = shlex.join(["visuotactile", *(sys.argv[1:] if argv is None else argv)])
     name = _command_name(args)
     try:
         rc = args.func(args)

@@ -61,7 +61,7 @@ import math
 import os
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -79,7 +79,7 @@ from .models.checkpoint import GRID_CONVENTION, load_checkpoint, save_checkpoint
 from .models.inputs import check_input_spec
 from .models.precision import autocast, check_precision, memory_format
 
-__all__ = ["train", "run_cli", "TrainResult", "SPLITS", "LOG_COLUMNS", "run_paths"]
+__all__ = ["train", "run_cli", "TrainConfig", "TrainResult", "SPLITS", "LOG_COLUMNS", "run_paths"]
 
 #: learning-rate schedules: the paper's constant rate, or half a cosine down to zero
 SCHEDULES = ("constant", "cosine")
@@ -320,6 +320,78 @@ def _append_log(path: Path, rows: list[dict]) -> None:
 
 
 # ----------------------------------------------------------------------------- train
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything that decides what a run learns, checked; its :meth:`key` is the resume key.
+
+    The fields are those of :func:`train` (see there); ``arch``, ``steps``, ``lr`` and
+    ``eval_every`` are filled with the architecture's defaults by :meth:`resolved`.
+    """
+
+    inputs: str = "depth+tactile"
+    channels: str = "merged"
+    arch: str | None = None
+    hparams: dict = field(default_factory=dict)
+    steps: int | None = None
+    batch_size: int = 32
+    lr: float | None = None
+    schedule: str = "constant"
+    eval_every: int | None = None
+    eval_batches: int = DEFAULT_EVAL_BATCHES
+    touch_augment: bool = False
+    mirror_augment: bool = False
+    touch_drop: float = 0.0
+    loss: str = "bce"
+    seed: int = 0
+    precision: str = "fp32"
+
+    def resolved(self) -> "TrainConfig":
+        """The configuration with its defaults filled in and every value checked."""
+        check_input_spec(self.inputs, self.channels)
+        arch = self.arch or DEFAULT_ARCH
+        if arch not in ARCHITECTURES:
+            raise InputError(f"unknown architecture {arch!r}; expected one of "
+                             f"{', '.join(sorted(ARCHITECTURES))}")
+        spec = ARCHITECTURES[arch]
+        cfg = replace(self, arch=arch, hparams=dict(self.hparams or {}),
+                      steps=spec.default_steps if self.steps is None else int(self.steps),
+                      lr=spec.default_lr if self.lr is None else float(self.lr),
+                      eval_every=DEFAULT_EVAL_EVERY if self.eval_every is None
+                      else int(self.eval_every))
+        for name, v in (("steps", cfg.steps), ("batch size", cfg.batch_size),
+                        ("eval_every", cfg.eval_every), ("eval_batches", cfg.eval_batches)):
+            if v < 1:
+                raise InputError(f"{name} must be a positive integer; got {v}")
+        if not (cfg.lr > 0 and math.isfinite(cfg.lr)):
+            raise InputError(f"learning rate must be a positive number; got {cfg.lr}")
+        if cfg.schedule not in SCHEDULES:
+            raise InputError(f"unknown learning-rate schedule {cfg.schedule!r}; expected one "
+                             f"of {', '.join(SCHEDULES)}")
+        check_loss(cfg.loss)
+        if not 0.0 <= cfg.touch_drop <= 1.0:
+            raise InputError(f"touch_drop must be a probability in [0, 1]; got {cfg.touch_drop}")
+        return cfg
+
+    def key(self, net_hparams: dict, split_sizes: dict) -> dict:
+        """What a resumed run must share with the one it continues (``steps`` may grow).
+
+        Settings added after runs were first written enter the key only away from their
+        default, so the runs of before they existed stay resumable.
+        """
+        key = {"arch": self.arch, "hparams": net_hparams, "inputs": self.inputs,
+               "channels": self.channels, "batch_size": self.batch_size, "lr": self.lr,
+               "seed": self.seed, "touch_augment": self.touch_augment,
+               "split_sizes": split_sizes}
+        added = {"schedule": ("constant", self.schedule),
+                 "mirror_augment": (False, self.mirror_augment),
+                 "precision": ("fp32", self.precision), "loss": ("bce", self.loss),
+                 "touch_drop": (0.0, self.touch_drop)}
+        for name, (default, value) in added.items():
+            if value != default:
+                key[name] = value
+        return key
+
+
 def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
           arch: str | None = None, hparams: dict | None = None, steps: int | None = None,
           batch_size: int = 32, lr: float | None = None, schedule: str = "constant",
@@ -395,26 +467,12 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
     -------
     TrainResult
     """
-    check_input_spec(inputs, channels)
-    arch = arch or DEFAULT_ARCH
-    if arch not in ARCHITECTURES:
-        raise InputError(f"unknown architecture {arch!r}; expected one of "
-                         f"{', '.join(sorted(ARCHITECTURES))}")
-    steps = ARCHITECTURES[arch].default_steps if steps is None else int(steps)
-    lr = ARCHITECTURES[arch].default_lr if lr is None else float(lr)
-    eval_every = DEFAULT_EVAL_EVERY if eval_every is None else int(eval_every)
-    for name, v in (("steps", steps), ("batch size", batch_size), ("eval_every", eval_every),
-                    ("eval_batches", eval_batches)):
-        if v < 1:
-            raise InputError(f"{name} must be a positive integer; got {v}")
-    if not (lr > 0 and math.isfinite(lr)):
-        raise InputError(f"learning rate must be a positive number; got {lr}")
-    if schedule not in SCHEDULES:
-        raise InputError(f"unknown learning-rate schedule {schedule!r}; expected one of "
-                         f"{', '.join(SCHEDULES)}")
-    check_loss(loss)
-    if not 0.0 <= touch_drop <= 1.0:
-        raise InputError(f"touch_drop must be a probability in [0, 1]; got {touch_drop}")
+    cfg = TrainConfig(inputs=inputs, channels=channels, arch=arch, hparams=dict(hparams or {}),
+                      steps=steps, batch_size=batch_size, lr=lr, schedule=schedule,
+                      eval_every=eval_every, eval_batches=eval_batches,
+                      touch_augment=touch_augment, mirror_augment=mirror_augment,
+                      touch_drop=touch_drop, loss=loss, seed=seed,
+                      precision=precision).resolved()
     best_path, last_path, log_path = run_paths(out)
     # every file the run writes, checked before any work: a folder, the dataset itself or
     # one output on top of another would be found out only when the first save fails
@@ -422,10 +480,11 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
                   {"data": data if isinstance(data, (str, os.PathLike)) else None})
 
     rank, world, local_rank = _distributed_env()
-    if batch_size % world:
-        raise InputError(f"batch size {batch_size} does not split evenly over {world} processes")
+    if cfg.batch_size % world:
+        raise InputError(f"batch size {cfg.batch_size} does not split evenly over {world} "
+                         "processes")
     dev = _pick_device(device, local_rank)
-    check_precision(precision, dev)
+    check_precision(cfg.precision, dev)
     own_group = world > 1 and not dist.is_initialized()
     if own_group:
         dist.init_process_group("nccl" if dev.type == "cuda" else "gloo")
@@ -445,13 +504,21 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
     workers = (0 if dev.type == "cpu" else 2) if workers is None else int(workers)
 
     try:
-        return _train(data, Path(out), inputs, channels, arch, dict(hparams or {}), steps,
-                      batch_size, lr, schedule, eval_every, eval_batches, touch_augment,
-                      mirror_augment, loss, seed, dev, workers, precision, progress, log, rank,
-                      world, touch_drop)
+        return _train(data, Path(out), cfg, _Run(dev, workers, progress, log, rank, world))
     finally:
         if own_group:
             dist.destroy_process_group()
+
+
+@dataclass
+class _Run:
+    # where and how a run executes: nothing here changes what it learns
+    dev: torch.device
+    workers: int
+    progress: bool | None
+    log: object
+    rank: int
+    world: int
 
 
 def _lr_at(step: int, steps: int, lr: float, schedule: str) -> float:
@@ -461,38 +528,26 @@ def _lr_at(step: int, steps: int, lr: float, schedule: str) -> float:
     return 0.5 * lr * (1.0 + math.cos(math.pi * (step - 1) / steps))
 
 
-def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, schedule,
-           eval_every, eval_batches, touch_augment, mirror_augment, loss, seed, dev, workers,
-           precision, progress, log, rank, world, touch_drop=0.0):
-    out_path, last_path, log_path = run_paths(out)
-    sets = _open_splits(data, inputs, channels, touch_augment, seed, mirror_augment, touch_drop)
+def _setup(data, cfg: TrainConfig, run: _Run):
+    """The splits, the holdout split that picks the best weights, the network, Adam."""
+    sets = _open_splits(data, cfg.inputs, cfg.channels, cfg.touch_augment, cfg.seed,
+                        cfg.mirror_augment, cfg.touch_drop)
     holdout = next((s for s in ("holdout_mesh", "holdout_view") if s in sets), "train")
     if holdout == "train":
-        log("no holdout split: the best checkpoint is chosen on the training views")
-    torch.manual_seed(seed)
-    net = build_model(arch, in_channels(channels), **hparams)
-    net.set_input_spec(inputs, channels)
-    fmt = memory_format(precision, dev)
-    net.to(dev, memory_format=fmt)
-    opt = torch.optim.Adam(net.parameters(), lr=lr, betas=(0.9, 0.999), eps=1e-8)
-    # what a resumed run must share with the one it continues (--steps may grow)
-    config = {"arch": arch, "hparams": net.hparams, "inputs": inputs, "channels": channels,
-              "batch_size": batch_size, "lr": lr, "seed": seed, "touch_augment": touch_augment,
-              "split_sizes": {s: len(d) for s, d in sets.items()}}
-    if schedule != "constant":  # runs from before schedules existed stay resumable
-        config["schedule"] = schedule
-    if mirror_augment:          # likewise
-        config["mirror_augment"] = True
-    if precision != "fp32":     # likewise
-        config["precision"] = precision
-    if loss != "bce":           # likewise
-        config["loss"] = loss
-    if touch_drop:              # likewise
-        config["touch_drop"] = touch_drop
+        run.log("no holdout split: the best checkpoint is chosen on the training views")
+    torch.manual_seed(cfg.seed)
+    net = build_model(cfg.arch, in_channels(cfg.channels), **cfg.hparams)
+    net.set_input_spec(cfg.inputs, cfg.channels)
+    net.to(run.dev, memory_format=memory_format(cfg.precision, run.dev))
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr, betas=(0.9, 0.999), eps=1e-8)
+    return sets, holdout, net, opt
 
-    # ---- resume: rank 0 reads the file and hands it to the others, who may not see it
+
+def _resume(last_path: Path, net, opt, key: dict, run: _Run):
+    """Restore an interrupted run of the same key: ``(start, wall_s, best)`` or None."""
+    # rank 0 reads the file and hands it to the others, who may not see it
     state = None
-    if rank == 0 and last_path.is_file():
+    if run.rank == 0 and last_path.is_file():
         try:
             state = load_checkpoint(last_path)
             old = state.get("meta", {}).get("config")
@@ -500,74 +555,127 @@ def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, sc
                 # a hyper-parameter added since the run began is recorded as the value that
                 # rebuilds the network it trained (models.registry.rebuild_model)
                 old = {**old, "hparams": {**type(net).added_hparams, **old["hparams"]}}
-            if old != config or "training" not in state:
+            if old != key or "training" not in state:
                 raise InputError(f"{last_path} holds a run of another configuration ({old}); "
-                                 f"this run is {config}. Delete it to start over, or choose "
+                                 f"this run is {key}. Delete it to start over, or choose "
                                  "another --out")
         except InputError as exc:
             state = exc  # raised on every rank below, so none waits for the others forever
-    state = _broadcast(state, rank, world)
+    state = _broadcast(state, run.rank, run.world)
     if isinstance(state, InputError):
         raise state
-    start, wall0, best = 0, 0.0, {"step": 0, "jaccard": -math.inf, "metrics": {}}
-    if state is not None:
-        net.load_state_dict(state["state_dict"])
-        tr = state["training"]
-        opt.load_state_dict(tr["optimizer"])
-        torch.set_rng_state(tr["rng_cpu"])
-        if dev.type == "cuda" and tr.get("rng_cuda") is not None:
-            torch.cuda.set_rng_state(tr["rng_cuda"])
-        start, wall0, best = int(tr["step"]), float(tr["wall_s"]), dict(tr["best"])
-        log(f"resuming from {last_path} at step {start} of {steps}")
-    else:
-        net.init_output_prior(_mean_occupancy(sets["train"], seed).to(dev))
-    if rank == 0:
-        out_path.parent.mkdir(parents=True, exist_ok=True)
-        _write_log(log_path, _read_log(log_path, start) if state is not None else [])
+    if state is None:
+        return None
+    net.load_state_dict(state["state_dict"])
+    tr = state["training"]
+    opt.load_state_dict(tr["optimizer"])
+    torch.set_rng_state(tr["rng_cpu"])
+    if run.dev.type == "cuda" and tr.get("rng_cuda") is not None:
+        torch.cuda.set_rng_state(tr["rng_cuda"])
+    return int(tr["step"]), float(tr["wall_s"]), dict(tr["best"])
 
+
+def _loaders(sets: dict, cfg: TrainConfig, run: _Run, start: int):
+    """The training batches of steps ``start + 1 ..`` and the fixed evaluation samples."""
+    per_rank = cfg.batch_size // run.world
+    pin = run.dev.type == "cuda"
+    keyed = getattr(sets["train"], "keyed_items", False)
+    train_loader = DataLoader(sets["train"],
+                              batch_sampler=_StepBatches(len(sets["train"]), per_rank, cfg.seed,
+                                                         run.rank, start, cfg.steps, keyed=keyed),
+                              num_workers=run.workers, pin_memory=pin)
+    eval_loaders = {}
+    for split, ds in sets.items():
+        idx = _eval_sample(len(ds), cfg.eval_batches * cfg.batch_size, cfg.seed,
+                           SPLITS.index(split))
+        eval_loaders[split] = DataLoader(Subset(ds, idx[run.rank::run.world].tolist()),
+                                         batch_size=per_rank, num_workers=run.workers,
+                                         pin_memory=pin)
+    return train_loader, eval_loaders
+
+
+class _Checkpoints:
+    """Writes the best weights, the resume file and the log of a run (on rank 0 only)."""
+
+    def __init__(self, out: Path, data, key: dict, holdout: str, run: _Run):
+        self.best_path, self.last_path, self.log_path = run_paths(out)
+        self.key, self.holdout, self.run = key, holdout, run
+        from_file = isinstance(data, (str, os.PathLike))
+        self.data = str(data) if from_file else None
+        self.mesh_splits = mesh_names_by_split(data) if from_file else None
+        self.last_save = time.perf_counter()
+
+    def meta(self, step: int, metrics: dict) -> dict:
+        return {"step": step, "metrics": metrics, "config": self.key, "holdout": self.holdout,
+                "world_size": self.run.world, "data": self.data,
+                "mesh_splits": self.mesh_splits}
+
+    def start_log(self, start: int, resumed: bool) -> None:
+        if self.run.rank == 0:
+            self.best_path.parent.mkdir(parents=True, exist_ok=True)
+            _write_log(self.log_path, _read_log(self.log_path, start) if resumed else [])
+
+    def evaluated(self, net, step, metrics, wall, lr_now, improved, training) -> None:
+        if self.run.rank == 0:
+            _append_log(self.log_path, _log_rows(step, metrics, wall, lr_now))
+            if improved:
+                save_checkpoint(self.best_path, net, self.meta(step, metrics))
+            save_checkpoint(self.last_path, net, self.meta(step, metrics), training=training)
+        self.last_save = time.perf_counter()
+
+    def due(self) -> bool:
+        return time.perf_counter() - self.last_save > RESUME_SAVE_SECONDS
+
+    def resume_point(self, net, step, training) -> None:
+        # only between evaluations: nothing else is in flight, so the state is whole
+        if self.run.rank == 0:
+            save_checkpoint(self.last_path, net, self.meta(step, {}), training=training)
+        self.last_save = time.perf_counter()
+
+
+def _train(data, out: Path, cfg: TrainConfig, run: _Run) -> TrainResult:
+    sets, holdout, net, opt = _setup(data, cfg, run)
+    key = cfg.key(net.hparams, {s: len(d) for s, d in sets.items()})
+    ckpt = _Checkpoints(out, data, key, holdout, run)
+    resumed = _resume(ckpt.last_path, net, opt, key, run)
+    start, wall0, best = 0, 0.0, {"step": 0, "jaccard": -math.inf, "metrics": {}}
+    if resumed is not None:
+        start, wall0, best = resumed
+        run.log(f"resuming from {ckpt.last_path} at step {start} of {cfg.steps}")
+    else:
+        net.init_output_prior(_mean_occupancy(sets["train"], cfg.seed).to(run.dev))
+    ckpt.start_log(start, resumed is not None)
+    result = dict(out=ckpt.best_path, last=ckpt.last_path, log=ckpt.log_path)
+    if start >= cfg.steps:
+        run.log(f"{ckpt.last_path} is already at step {start} (asked for {cfg.steps}); "
+                "nothing to do")
+        return TrainResult(net, start, best["step"], best["metrics"], **result)
+    step, best = _loop(net, opt, sets, cfg, run, ckpt, start, wall0, best)
+    return TrainResult(net, step, best["step"], best["metrics"], **result)
+
+
+def _loop(net, opt, sets, cfg: TrainConfig, run: _Run, ckpt: _Checkpoints, start: int,
+          wall0: float, best: dict):
+    """Steps ``start + 1 .. cfg.steps``: optimise, evaluate, checkpoint."""
+    from tqdm.auto import tqdm
+
+    dev, fmt = run.dev, memory_format(cfg.precision, run.dev)
+    pin = dev.type == "cuda"
+    train_loader, eval_loaders = _loaders(sets, cfg, run, start)
     model = net
-    if world > 1:
+    if run.world > 1:
         from torch.nn.parallel import DistributedDataParallel
 
         model = DistributedDataParallel(net, device_ids=[dev.index] if dev.type == "cuda" else None)
-
-    per_rank = batch_size // world
-    pin = dev.type == "cuda"
-    train_loader = DataLoader(sets["train"],
-                              batch_sampler=_StepBatches(len(sets["train"]), per_rank, seed, rank,
-                                                         start, steps,
-                                                         keyed=getattr(sets["train"],
-                                                                       "keyed_items", False)),
-                              num_workers=workers, pin_memory=pin)
-    eval_loaders = {}
-    for split, ds in sets.items():
-        idx = _eval_sample(len(ds), eval_batches * batch_size, seed, SPLITS.index(split))
-        eval_loaders[split] = DataLoader(Subset(ds, idx[rank::world].tolist()),
-                                         batch_size=per_rank, num_workers=workers, pin_memory=pin)
+    t0 = time.perf_counter()
 
     def training_state(step):
         return {"step": step, "wall_s": wall0 + time.perf_counter() - t0, "best": best,
                 "optimizer": opt.state_dict(), "rng_cpu": torch.get_rng_state(),
                 "rng_cuda": torch.cuda.get_rng_state() if dev.type == "cuda" else None}
 
-    from_file = isinstance(data, (str, os.PathLike))
-    mesh_splits = mesh_names_by_split(data) if from_file else None
-
-    def meta(step, metrics):
-        return {"step": step, "metrics": metrics, "config": config, "holdout": holdout,
-                "world_size": world, "data": str(data) if from_file else None,
-                "mesh_splits": mesh_splits}
-
-    if start >= steps:
-        log(f"{last_path} is already at step {start} (asked for {steps}); nothing to do")
-        return TrainResult(net, start, best["step"], best["metrics"], out_path, last_path, log_path)
-
-    from tqdm.auto import tqdm
-
-    bar = tqdm(total=steps, initial=start, unit="step", desc="train", dynamic_ncols=True,
-               disable=(rank != 0) or (None if progress is None else not progress))
-    t0 = time.perf_counter()
-    last_save = t0
+    bar = tqdm(total=cfg.steps, initial=start, unit="step", desc="train", dynamic_ncols=True,
+               disable=(run.rank != 0) or (None if run.progress is None else not run.progress))
     run_sums = torch.zeros(3, dtype=torch.float64, device=dev)
     step = start
     net.train()
@@ -577,13 +685,13 @@ def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, sc
             y = y.to(dev, non_blocking=pin)
             if step == start + 1 and x.shape[1] != net.in_channels:
                 raise InputError(f"the dataset gives {x.shape[1]} input channel(s); "
-                                 f"channels={channels!r} needs {net.in_channels}")
+                                 f"channels={cfg.channels!r} needs {net.in_channels}")
             for group in opt.param_groups:
-                group["lr"] = _lr_at(step, steps, lr, schedule)
-            with autocast(precision, dev):
+                group["lr"] = _lr_at(step, cfg.steps, cfg.lr, cfg.schedule)
+            with autocast(cfg.precision, dev):
                 logits = model(x)
             logits = logits.float()  # the loss and the scores in float32 whatever the precision
-            objective = training_loss(loss, logits, y)
+            objective = training_loss(cfg.loss, logits, y)
             opt.zero_grad(set_to_none=True)
             objective.backward()
             opt.step()
@@ -594,39 +702,31 @@ def _train(data, out, inputs, channels, arch, hparams, steps, batch_size, lr, sc
                                                       device=dev)])
             bar.update(1)
 
-            if step % eval_every == 0 or step == steps:
-                _sync_buffers(net, world)
+            if step % cfg.eval_every == 0 or step == cfg.steps:
+                _sync_buffers(net, run.world)
                 wall = wall0 + time.perf_counter() - t0
                 lr_now = opt.param_groups[0]["lr"]
-                l_sum, j_sum, n = _allreduce(run_sums, world).tolist()
+                l_sum, j_sum, n = _allreduce(run_sums, run.world).tolist()
                 run_sums.zero_()
                 metrics = {"train_batches": {"loss": l_sum / n, "jaccard": j_sum / n}}
                 for split, loader in eval_loaders.items():
-                    metrics[split] = _evaluate(net, loader, dev, world, precision)
+                    metrics[split] = _evaluate(net, loader, dev, run.world, cfg.precision)
+                holdout = ckpt.holdout
                 improved = metrics[holdout]["jaccard"] > best["jaccard"]
                 if improved:
                     best = {"step": step, "jaccard": metrics[holdout]["jaccard"],
                             "metrics": metrics}
-                if rank == 0:
-                    _append_log(log_path, _log_rows(step, metrics, wall, lr_now))
-                    if improved:
-                        save_checkpoint(out_path, net, meta(step, metrics))
-                    save_checkpoint(last_path, net, meta(step, metrics),
-                                    training=training_state(step))
-                    last_save = time.perf_counter()
+                ckpt.evaluated(net, step, metrics, wall, lr_now, improved, training_state(step))
                 bar.set_postfix(loss=f"{metrics['train_batches']['loss']:.4f}",
                                 **{f"J_{holdout}": f"{metrics[holdout]['jaccard']:.3f}"})
-                log(f"step {step}: " + ", ".join(f"{s} J={m['jaccard']:.3f} loss={m['loss']:.4f}"
-                                                  for s, m in metrics.items()))
-            elif time.perf_counter() - last_save > RESUME_SAVE_SECONDS:
-                # only between evaluations: nothing else is in flight, so the state is whole
-                _sync_buffers(net, world)
-                if rank == 0:
-                    save_checkpoint(last_path, net, meta(step, {}), training=training_state(step))
-                last_save = time.perf_counter()
+                run.log(f"step {step}: " + ", ".join(
+                    f"{s} J={m['jaccard']:.3f} loss={m['loss']:.4f}" for s, m in metrics.items()))
+            elif ckpt.due():
+                _sync_buffers(net, run.world)
+                ckpt.resume_point(net, step, training_state(step))
     finally:
         bar.close()
-    return TrainResult(net, step, best["step"], best["metrics"], out_path, last_path, log_path)
+    return step, best
 
 
 def run_cli(args) -> int:

@@ -47,8 +47,11 @@ def test_shapes_experiment_command_runs_end_to_end(tmp_path, capsys):
     assert res["config"]["variant"] == "hypotheses" and res["config"]["schedule"] == "cosine"
     assert set(res["results"]) == {"tactile", "depth", "depth+tactile"}
     assert set(res["results_symmetric"]) == set(res["results"])
-    for per_split in (*res["results"].values(), *res["results_symmetric"].values()):
-        assert 0.0 <= per_split["holdout_mesh"]["jaccard"] <= 1.0
+    for mode, per_split in res["results"].items():
+        # three steps learn little, but the output prior alone already scores above zero,
+        # and a mirror-averaged score is a score of the same network
+        assert 0.0 < per_split["holdout_mesh"]["jaccard"] < 1.0
+        assert per_split["holdout_mesh"]["n"] == res["results_symmetric"][mode]["holdout_mesh"]["n"]
     table = (out / "hypotheses_results.md").read_text()
     assert "| depth+tactile |" in table and "| depth+tactile, mirror-averaged |" in table
     assert "width 0.25 for depth+tactile, 0.125 for one modality" in table

@@ -31,13 +31,17 @@ def test_cases_and_summary(result):
         assert case["method"] == "convex-hull" and case["n_grasps"] == 2
         assert len(case["grasps"]) == 2
         assert np.isfinite(case["pose_error_mm"]) and case["pose_error_mm"] >= 0
-        assert case["lift_success"] in (True, False)
+        assert isinstance(case["lift_success"], bool)
+        # the verdict follows the measured slip of the object in the hand (lift.py)
+        assert np.isfinite(case["lift_slip_mm"]) and case["lift_slip_mm"] >= 0
         assert case["time_s"] > 0
         ranks = [g["energy"] for g in case["grasps"]]
         assert ranks == sorted(ranks)
     summary = result["methods"]["convex-hull"]
     assert SUMMARY_KEYS <= set(summary)
     assert summary["n_grasps"] == 4
+    lifts = [c["lift_success"] for c in result["cases"]]
+    assert summary["lift_success"] == pytest.approx(np.mean(lifts))
     errors = [g["pose_error_mm"] for c in result["cases"] for g in c["grasps"]]
     assert summary["pose_error_mm"] == pytest.approx(np.mean(errors))
     # the hull of a convex object's view is close to it: the hand ends near its plan

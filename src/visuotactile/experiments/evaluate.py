@@ -262,7 +262,11 @@ def report(result: dict, out_json, figures: bool = True, title: str = "") -> dic
 
     out_json = Path(out_json)
     write_json(out_json, result)
+    from .provenance import stamp
+
     md = markdown_table(result["methods"], title or "all views")
+    if result.get("provenance"):
+        md += "\n" + stamp(result["provenance"])
     for split, summary in result.get("by_split", {}).items():
         if len(result.get("by_split", {})) > 1:
             md += "\n" + markdown_table(summary, split)
@@ -325,6 +329,13 @@ def run_cli(args) -> int:
     contact_error = float(getattr(args, "contact_error", 0.003))
     if not (np.isfinite(contact_error) and contact_error >= 0):
         raise InputError(f"--contact-error must be >= 0 metres; got {contact_error}")
+    method_options = {}
+    for item in getattr(args, "model", None) or []:
+        method, sep, path = str(item).partition("=")
+        if not sep or method not in ("cnn", "depth-cnn") or not Path(path).is_file():
+            raise InputError(f"--model takes METHOD=MODEL.pt with METHOD cnn or depth-cnn and "
+                             f"an existing file; got {item!r}")
+        method_options[method] = {"model": path}
     objects = load_mesh_folder(args.meshes, skip_invalid=True)
     lookup = model_split_lookup()
     split = getattr(args, "split", "all") or "all"
@@ -337,6 +348,8 @@ def run_cli(args) -> int:
               "touch": touch, "meshes": str(args.meshes)}
     if split != "all":
         config["split"] = split
+    if method_options:
+        config["models"] = {m: o["model"] for m, o in method_options.items()}
     if touch == "hand":
         config.update(moves=moves, contact_error=contact_error)
     save = CaseLog(args.out, config)
@@ -346,6 +359,7 @@ def run_cli(args) -> int:
                               moves=moves if moves is None or len(moves) > 1 else moves[0],
                               contact_error=contact_error,
                               split_lookup=lookup, keep_completions=True,
+                              method_options=method_options,
                               done=load_done(args.out, config), on_case=save)
     if not result["cases"]:
         save.finish()
@@ -353,7 +367,11 @@ def run_cli(args) -> int:
                          "paper's filter (>= 100 depth voxels, >= 80 % inside the truth); "
                          "nothing was written")
     result["config"]["meshes"] = str(args.meshes)
+    result["config"].update({k: v for k, v in config.items() if k in ("split", "models")})
     result["config"]["wall_s"] = time.perf_counter() - t0
+    from .provenance import provenance
+    result["provenance"] = provenance(getattr(args, "command_line", None), methods,
+                                      config.get("models"))
     r = report(result, args.out)
     save.finish()
     print(r["markdown"])
