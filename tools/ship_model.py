@@ -70,6 +70,9 @@ def main(argv=None) -> int:
     p.add_argument("--evaluation-command", default="",
                    help="the evaluate command that made the --evaluation files, for the card")
     p.add_argument("--notes", default="", help="a paragraph for the card (what the data holds)")
+    p.add_argument("--weights-only", action="store_true",
+                   help="write the weights (and their mesh splits) but no card: to evaluate the "
+                        "shipped file before its card is written")
     args = p.parse_args(argv)
 
     run = Path(args.run)
@@ -84,6 +87,9 @@ def main(argv=None) -> int:
     meta["training_steps_run"] = last_step
     out = shipped_weights(args.name)
     save_checkpoint(out, net, meta, half=True)
+    if args.weights_only:
+        print(f"wrote {out}")
+        return 0
 
     scores = split_scores(str(out), args.data, max_views=args.max_views)
     mirrored = split_scores(str(out), args.data, max_views=args.max_views, symmetric=True)

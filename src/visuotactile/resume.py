@@ -1,8 +1,20 @@
-"""Resuming long evaluations: finished cases are kept in a hidden file beside the output.
+"""Resuming long jobs: what every resumable command shares.
 
-``visuotactile evaluate`` and ``visuotactile grasp evaluate`` save every finished case to
-``.OUT.partial`` (atomically); a re-run with the same configuration reuses them and only
-computes the rest, and the file is removed once the results are written.
+Three commands resume, each keeping its finished work where it fits that work:
+
+* ``visuotactile dataset build`` keeps one part file per finished mesh in ``OUT.parts/``
+  (arrays, written atomically), the folder's ``config.json`` holding the job's key;
+* ``visuotactile train`` keeps the network, the optimizer and the random state in
+  ``OUT.last.pt`` (a torch checkpoint), its ``meta["config"]`` holding the key;
+* ``visuotactile evaluate`` and ``grasp evaluate`` keep the finished cases in
+  ``.OUT.partial`` (JSON, written atomically), its ``config`` holding the key.
+
+What they share is here: a job's *key* (every setting that decides its result) is stored
+with its work, and a re-run resumes only a job of the same key (:func:`check_key`); an
+evaluation's finished cases are kept by :class:`CaseLog` and reloaded by :func:`load_done`.
+The work itself stays in three forms because it is three kinds of data (arrays per mesh, a
+network's state, rows of a table); no resumable-job library on the package index stores
+those better than a file each, written atomically.
 """
 from __future__ import annotations
 
@@ -11,7 +23,37 @@ from pathlib import Path
 
 from .io import write_json_atomic
 
-__all__ = ["partial_path", "load_done", "CaseLog"]
+from .errors import InputError
+
+__all__ = ["check_key", "key_text", "partial_path", "load_done", "CaseLog"]
+
+
+def key_text(key) -> str:
+    """A job's key as canonical JSON text (sorted keys), as stored beside its work."""
+    return json.dumps(key, sort_keys=True)
+
+
+def check_key(where, stored, key, what: str = "run") -> None:
+    """Refuse to resume the work at ``where`` unless it was started with this ``key``.
+
+    Parameters
+    ----------
+    where : path
+        The resume file or folder (named in the message).
+    stored, key : JSON-like
+        The key stored with the work, and this job's.
+    what : str
+        What the work is ("build", "run"), for the message.
+
+    Raises
+    ------
+    InputError
+        Saying how to start over.
+    """
+    if key_text(stored) != key_text(key):
+        raise InputError(f"{where} holds an unfinished {what} of another configuration "
+                         f"({key_text(stored)}); this {what} is {key_text(key)}. Delete it to "
+                         "start over, or re-run the original command")
 
 
 def partial_path(out) -> Path:

@@ -73,6 +73,7 @@ from torch.utils.data import DataLoader, Sampler, Subset
 from .dataset.format import SPLITS, mesh_names_by_split
 from .errors import InputError
 from .io import check_outputs
+from .resume import check_key
 from .losses import check_loss, training_loss
 from .models import ARCHITECTURES, DEFAULT_ARCH, build_model, in_channels
 from .models.checkpoint import GRID_CONVENTION, load_checkpoint, save_checkpoint
@@ -555,10 +556,10 @@ def _resume(last_path: Path, net, opt, key: dict, run: _Run):
                 # a hyper-parameter added since the run began is recorded as the value that
                 # rebuilds the network it trained (models.registry.rebuild_model)
                 old = {**old, "hparams": {**type(net).added_hparams, **old["hparams"]}}
-            if old != key or "training" not in state:
-                raise InputError(f"{last_path} holds a run of another configuration ({old}); "
-                                 f"this run is {key}. Delete it to start over, or choose "
-                                 "another --out")
+            if "training" not in state:
+                raise InputError(f"{last_path} is a checkpoint without a training state; "
+                                 "it cannot be resumed: delete it or choose another --out")
+            check_key(last_path, old, key, "run")
         except InputError as exc:
             state = exc  # raised on every rank below, so none waits for the others forever
     state = _broadcast(state, run.rank, run.world)

@@ -97,7 +97,7 @@ def test_changed_config_does_not_mix_with_unfinished_build(mesh_dir, tmp_path):
     specs = mesh_specs(meshes=str(mesh_dir))
     out = tmp_path / "x.h5"
     build_dataset(specs, out, _config(), workers=1, max_meshes=1)
-    with pytest.raises(ValueError, match="different configuration"):
+    with pytest.raises(ValueError, match="another configuration"):
         build_dataset(specs, out, _config(touches=10), workers=1)
 
 

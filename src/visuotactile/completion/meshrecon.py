@@ -98,9 +98,12 @@ def lempitsky_smooth(occupied: np.ndarray, iterations: int = 500, band: int = 3)
     Minimises the sum of squared second differences along x, y and z over the voxels within
     ``band`` of the boundary, subject to ``f >= 0`` on occupied and ``f <= 0`` on empty
     voxels, with ``f = +1 / -1`` fixed outside the band. Lempitsky solves the quadratic
-    program exactly; here projected gradient descent takes its place (no library offers this
-    solver), which after a few hundred steps gives the same smooth zero level to well under a
-    voxel.
+    program exactly; here projected gradient descent takes its place, which after a few
+    hundred steps gives the same smooth zero level to well under a voxel.  Written by hand:
+    PyMCubes' ``mcubes.smooth(method="constrained")`` implements the same paper, but on a
+    60^3 test volume (a ball and a bar) it took 3.5 s against 0.7 s here and left 0.3 % of
+    the voxels on the wrong side of the level, its zero level 0.05 voxel from this one on
+    average and 0.55 at most (measured with PyMCubes 0.1.6).
 
     Parameters
     ----------

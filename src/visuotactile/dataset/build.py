@@ -34,6 +34,7 @@ from .. import __version__
 from ..errors import InputError
 from ..grid import ANCHOR, FILL_FRACTION, GRID_DIM, VoxelGrid, pack
 from ..io import atomic_write, check_outputs
+from ..resume import check_key, key_text
 from ..simulation import (MIN_DEPTH_VOXELS, MIN_INSIDE_FRACTION, TOUCH_MODEL_CODES,
                           ObjectScene, SensingConfig, simulate_view)
 from ..voxelize import TRUTH_VOXELISER
@@ -403,12 +404,15 @@ def build_dataset(specs, out, config: BuildConfig, workers: Optional[int] = None
     parts = out.with_name(out.name + ".parts")
     parts.mkdir(exist_ok=True)
     cfg_path = parts / "config.json"
-    fingerprint = json.dumps({"config": json.loads(config.to_json()), "meshes": names,
-                              "refs": [s.ref for s in specs]}, sort_keys=True)
-    if cfg_path.exists() and cfg_path.read_text() != fingerprint:
-        raise InputError(f"{parts} holds an unfinished build with a different configuration or "
-                         "mesh list; delete that folder or re-run the original command")
-    cfg_path.write_text(fingerprint)
+    key = {"config": json.loads(config.to_json()), "meshes": names,
+           "refs": [s.ref for s in specs]}
+    if cfg_path.exists():
+        try:
+            stored = json.loads(cfg_path.read_text())
+        except ValueError:
+            stored = None   # a damaged key file: the parts cannot be trusted to match
+        check_key(parts, stored, key, "build (configuration or mesh list)")
+    cfg_path.write_text(key_text(key))
 
     seeds = np.random.SeedSequence(config.seed).spawn(len(specs))
     todo = [i for i in range(len(specs)) if _load_part(parts, i) is None]
