@@ -12,3 +12,26 @@ def ycb_dir():
     if not YCB_DIR.is_dir():
         pytest.skip(f"YCB meshes not found at {YCB_DIR}")
     return YCB_DIR
+
+
+def box_and_ball_file(folder: Path, **config) -> Path:
+    """A small triplet file of a box and a ball (3 views each unless ``views_per_mesh``)."""
+    import trimesh
+
+    from visuotactile.dataset.build import BuildConfig, build_dataset, mesh_specs
+
+    meshes = folder / "meshes"
+    meshes.mkdir(parents=True, exist_ok=True)
+    trimesh.creation.box((0.08, 0.1, 0.06)).export(meshes / "box.stl")
+    trimesh.creation.icosphere(3, radius=0.05).export(meshes / "ball.stl")
+    out = folder / "t.h5"
+    settings = dict(source="box and ball", views_per_mesh=3, holdout_meshes=0.5, seed=1)
+    build_dataset(mesh_specs(meshes=str(meshes)), out, BuildConfig(**{**settings, **config}),
+                  workers=1)
+    return out
+
+
+@pytest.fixture(scope="session")
+def small_triplet_file(tmp_path_factory):
+    """:func:`box_and_ball_file` with Algorithm 1 touches, built once for the whole run."""
+    return box_and_ball_file(tmp_path_factory.mktemp("box_and_ball"))

@@ -12,7 +12,6 @@ import trimesh
 
 from visuotactile.cli import main
 from visuotactile.completion import complete
-from visuotactile.dataset.build import BuildConfig, build_dataset, mesh_specs
 from visuotactile.errors import InputError
 from visuotactile.io import read_cloud, read_mesh
 
@@ -33,15 +32,8 @@ def _one_line_error(capsys):
 
 
 @pytest.fixture(scope="module")
-def small_file(tmp_path_factory):
-    d = tmp_path_factory.mktemp("small")
-    (d / "meshes").mkdir()
-    trimesh.creation.box((0.08, 0.1, 0.06)).export(d / "meshes" / "box.stl")
-    trimesh.creation.icosphere(3, radius=0.05).export(d / "meshes" / "ball.stl")
-    out = d / "t.h5"
-    build_dataset(mesh_specs(meshes=str(d / "meshes")), out,
-                  BuildConfig(source="t", views_per_mesh=3, holdout_meshes=0.5, seed=1), workers=1)
-    return out
+def small_file(small_triplet_file):
+    return small_triplet_file
 
 
 # 1. outputs that destroy inputs

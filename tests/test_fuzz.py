@@ -115,19 +115,8 @@ def test_complete_on_generated_arrays(n, k, data, method):
 
 
 @pytest.fixture(scope="module")
-def triplet_file(tmp_path_factory):
-    from visuotactile.dataset.build import BuildConfig, build_dataset, mesh_specs
-
-    d = tmp_path_factory.mktemp("triplets")
-    meshes = d / "meshes"
-    meshes.mkdir()
-    trimesh.creation.box((0.08, 0.1, 0.06)).export(meshes / "box.stl")
-    trimesh.creation.icosphere(3, radius=0.05).export(meshes / "ball.stl")
-    out = d / "t.h5"
-    build_dataset(mesh_specs(meshes=str(meshes)), out,
-                  BuildConfig(source="fuzz", views_per_mesh=3, holdout_meshes=0.5, seed=1),
-                  workers=1)
-    return out
+def triplet_file(small_triplet_file):
+    return small_triplet_file
 
 
 def _mutate_triplet(path, draw):

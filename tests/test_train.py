@@ -345,18 +345,9 @@ def test_cli_hparam_reaches_the_architecture_and_bad_ones_are_refused(tmp_path, 
 def test_augmented_runs_resume_and_use_workers_without_changing_the_draws(tmp_path):
     # touch and mirror augmentation draw from (seed, item, step, slot): a resumed run, and a
     # run whose items are loaded by worker processes, see exactly the same training views
-    import trimesh
+    from conftest import box_and_ball_file
 
-    from visuotactile.dataset.build import BuildConfig, build_dataset, mesh_specs
-
-    meshes = tmp_path / "meshes"
-    meshes.mkdir()
-    trimesh.creation.box((0.08, 0.1, 0.06)).export(meshes / "box.stl")
-    trimesh.creation.icosphere(3, radius=0.05).export(meshes / "ball.stl")
-    data = tmp_path / "d.h5"
-    build_dataset(mesh_specs(meshes=str(meshes)), data,
-                  BuildConfig(source="t", views_per_mesh=4, holdout_meshes=0.5, seed=1,
-                              touch_model="mixed", moves=[2, 4]), workers=1)
+    data = box_and_ball_file(tmp_path, views_per_mesh=4, touch_model="mixed", moves=[2, 4])
     kw = dict(inputs="depth+tactile", channels="separate+offsets", hparams=SMALL, batch_size=4,
               lr=1e-3, eval_every=2, eval_batches=1, seed=5, threads=1, touch_augment=True,
               mirror_augment=True, touch_drop=0.3, progress=False, log=lambda *_: None)
