@@ -146,7 +146,19 @@ def _add_train(sub) -> None:
 def _add_complete(sub) -> None:
     """``visuotactile complete``."""
     p = sub.add_parser("complete", help="complete a shape from a depth cloud and optional touches")
-    p.add_argument("--depth", required=True, help="depth CLOUD (.ply, .pcd, .xyz, .npy), camera frame, metres")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--depth", help="depth CLOUD (.ply, .pcd, .xyz, .npy), camera frame, metres")
+    src.add_argument("--depth-image", metavar="IMAGE",
+                     help="a depth IMAGE instead (.png 16-bit millimetres, .npy or .tif metres); "
+                          "needs --intrinsics")
+    p.add_argument("--intrinsics", metavar="FILE",
+                   help="camera intrinsics of --depth-image: JSON (fx fy cx cy width height) "
+                        "or a ROS CameraInfo YAML")
+    p.add_argument("--mask", metavar="IMAGE",
+                   help="with --depth-image: only pixels where this image is non-zero")
+    p.add_argument("--depth-scale", type=float, default=None, metavar="METRES",
+                   help="with --depth-image: metres per stored unit (default: 0.001 for "
+                        "integer images, 1 for float ones)")
     p.add_argument("--tactile", default=None, help="tactile CLOUD")
     p.add_argument("--method", default="cnn",
                    help="cnn (the paper's), depth-cnn, partial, convex-hull or gpis (default cnn)")

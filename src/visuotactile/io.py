@@ -43,6 +43,10 @@ import trimesh
 from .errors import InputError
 
 __all__ = [
+    "cloud_from_depth_image",
+    "read_depth_image",
+    "read_intrinsics",
+    "Intrinsics",
     "write_json_atomic",
     "check_outputs",
     "write_text_atomic",
@@ -458,3 +462,9 @@ def write_mesh(path, mesh: trimesh.Trimesh) -> Path:
     with atomic_write(path) as f:
         f.write(data.encode() if isinstance(data, str) else data)
     return path
+
+
+# A depth camera's image is read where the camera's model lives; its cloud is offered here
+# too, beside the other ways a cloud comes in.
+from .depth_image import (Intrinsics, cloud_from_depth_image, read_depth_image,  # noqa: E402
+                          read_intrinsics)

@@ -27,7 +27,9 @@ def report(result, args) -> dict:
     mesh = result.mesh
     return {
         "method": result.method,
-        "depth": str(args.depth),
+        "depth": str(args.depth) if args.depth is not None else None,
+        "depth_image": (None if getattr(args, "depth_image", None) is None
+                        else str(args.depth_image)),
         "tactile": None if args.tactile is None else str(args.tactile),
         "model": _model_arg(args.model),
         "symmetric": bool(getattr(args, "symmetric", False)),
@@ -62,9 +64,16 @@ def run_cli(args) -> int:
     if out.suffix.lower() not in io.MESH_FORMATS:
         raise InputError(f"--out {out}: unknown mesh extension {out.suffix!r}; expected one of "
                          f"{', '.join(io.MESH_FORMATS)}")
+    image = getattr(args, "depth_image", None)
     io.check_outputs({"--out": out, "--report": args.report},
-                     {"--depth": args.depth, "--tactile": args.tactile,
+                     {"--depth": args.depth, "--depth-image": image,
+                      "--intrinsics": getattr(args, "intrinsics", None),
+                      "--mask": getattr(args, "mask", None), "--tactile": args.tactile,
                       "--model": [m for m in (args.model or []) if Path(m).exists()]})
+    if image is None:
+        for flag in ("intrinsics", "mask", "depth_scale"):
+            if getattr(args, flag, None) is not None:
+                raise InputError(f"--{flag.replace('_', '-')} goes with --depth-image")
     symmetric = bool(getattr(args, "symmetric", False))
     precision = getattr(args, "precision", "fp32")
     for flag, given in (("--model", args.model is not None), ("--symmetric", symmetric),
@@ -72,7 +81,17 @@ def run_cli(args) -> int:
         if given and args.method not in NETWORK_METHODS:
             raise InputError(f"{flag} applies to the network methods "
                              f"({', '.join(NETWORK_METHODS)}); method {args.method!r} takes none")
-    depth = io.read_cloud(args.depth)
+    if image is not None:
+        if getattr(args, "intrinsics", None) is None:
+            raise InputError("--depth-image needs --intrinsics (JSON or a ROS CameraInfo YAML)")
+        depth = io.cloud_from_depth_image(
+            io.read_depth_image(image, getattr(args, "depth_scale", None)),
+            io.read_intrinsics(args.intrinsics), mask=getattr(args, "mask", None))
+        if not len(depth):
+            raise InputError(f"{image}: no pixel with a depth" +
+                             (" inside the mask" if getattr(args, "mask", None) else ""))
+    else:
+        depth = io.read_cloud(args.depth)
     tactile = None if args.tactile is None else io.read_cloud(args.tactile)
     model = _model_arg(args.model)
     if isinstance(model, list):

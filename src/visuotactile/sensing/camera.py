@@ -34,7 +34,7 @@ from scipy.spatial.transform import Rotation
 from ..errors import InputError
 
 __all__ = ["Camera", "view_orientations", "sample_views", "object_pose", "render_depth",
-           "pixel_rays"]
+           "render_depth_image", "pixel_rays"]
 
 
 @dataclass(frozen=True)
@@ -79,6 +79,23 @@ class Camera:
         K = self.intrinsics
         return np.stack([K[0, 0] * p[:, 0] / p[:, 2] + K[0, 2],
                          K[1, 1] * p[:, 1] / p[:, 2] + K[1, 2]], axis=1)
+
+    def image_intrinsics(self):
+        """The intrinsics of this camera's depth images, as a ROS ``CameraInfo`` has them.
+
+        Pixel ``(u, v)`` of an image is centred on the integer coordinates there (the ROS and
+        OpenCV convention), half a pixel from this camera's ray through ``u + 0.5``
+        (:func:`pixel_rays`), hence the principal point ``(W - 1) / 2, (H - 1) / 2``.
+
+        Returns
+        -------
+        visuotactile.depth_image.Intrinsics
+        """
+        from ..depth_image import Intrinsics
+
+        f = self.focal
+        return Intrinsics(fx=f, fy=f, cx=self.width / 2.0 - 0.5, cy=self.height / 2.0 - 0.5,
+                          width=self.width, height=self.height)
 
     def to_dict(self) -> dict:
         return {"width": self.width, "height": self.height, "hfov": self.hfov,
@@ -238,3 +255,28 @@ def render_depth(mesh: trimesh.Trimesh, camera: Camera = Camera(), noise=None, s
     if return_pixels:
         return locs, pixels
     return locs
+
+
+def render_depth_image(mesh: trimesh.Trimesh, camera: Camera = Camera(), noise=None, seed=None,
+                       pose=None) -> np.ndarray:
+    """Ray-cast a depth *image*: what a depth camera's driver publishes.
+
+    Parameters
+    ----------
+    mesh, camera, noise, seed, pose
+        As for :func:`render_depth`.
+
+    Returns
+    -------
+    (camera.height, camera.width) float64
+        The depth ``z`` of each pixel, metres; NaN where nothing was seen.  With
+        :meth:`Camera.image_intrinsics`, :func:`visuotactile.depth_image.cloud_from_depth_image`
+        turns it back into the cloud of :func:`render_depth`.
+    """
+    points, pixels = render_depth(mesh, camera, noise=noise, seed=seed, pose=pose,
+                                  return_pixels=True)
+    image = np.full((camera.height, camera.width), np.nan)
+    inside = ((pixels[:, 0] >= 0) & (pixels[:, 0] < camera.height)
+              & (pixels[:, 1] >= 0) & (pixels[:, 1] < camera.width))
+    image[pixels[inside, 0], pixels[inside, 1]] = points[inside, 2]
+    return image

@@ -1,0 +1,14 @@
+"""The examples in the docstrings of the newer modules run as written."""
+import doctest
+import importlib
+
+import pytest
+
+MODULES = ["visuotactile.simulation", "visuotactile.depth_image", "visuotactile.io",
+           "visuotactile.completion", "visuotactile.sensing.guarded_touch"]
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_docstring_examples(name):
+    result = doctest.testmod(importlib.import_module(name), optionflags=doctest.ELLIPSIS)
+    assert result.failed == 0 and result.attempted > 0
