@@ -5,7 +5,8 @@ import importlib
 import pytest
 
 MODULES = ["visuotactile.simulation", "visuotactile.depth_image", "visuotactile.io",
-           "visuotactile.completion", "visuotactile.sensing.guarded_touch"]
+           "visuotactile.completion", "visuotactile.completion.base",
+           "visuotactile.sensing.guarded_touch"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -152,3 +152,24 @@ def test_a_missing_model_file_is_an_input_error(tmp_path, sphere_view):
         complete(sphere_view.depth, method="cnn", model=tmp_path / "missing.pt")
     with pytest.raises(InputError, match="shipped name"):
         cnn.resolve_model(3.5, "cnn")
+
+
+def test_the_completion_says_how_unsure_the_network_is(sphere_view):
+    from visuotactile.completion import complete
+    from visuotactile.completion.base import binary_entropy
+
+    v = sphere_view
+    once = complete(v.depth, v.tactile, method="cnn")
+    np.testing.assert_allclose(once.uncertainty, binary_entropy(once.probabilities))
+    assert once.mirror_spread is None
+    # most of the grid is certainly empty; the unsure voxels lie at the object's boundary
+    assert (once.uncertainty < 0.1).mean() > 0.9
+    unsure = once.uncertainty > 0.5
+    assert unsure.any()
+    from scipy import ndimage
+    boundary = ndimage.binary_dilation(once.occupancy, iterations=2) & ~ndimage.binary_erosion(
+        once.occupancy, iterations=2)
+    assert (unsure & boundary).sum() > 0.8 * unsure.sum()
+    sym = complete(v.depth, v.tactile, method="cnn", symmetric=True)
+    assert sym.mirror_spread.shape == (40, 40, 40) and sym.mirror_spread.max() > 0
+    assert sym.mirror_spread[unsure].mean() > sym.mirror_spread[~unsure].mean()

@@ -56,6 +56,12 @@ class Completion:
         thresholded at 0.5), for the paper's 40^3 Jaccard.
     probabilities : (40, 40, 40) float32 or None
         The network's occupancy probabilities (CNN methods only).
+    uncertainty : (40, 40, 40) float32 or None
+        How unsure the network is of each voxel: the binary entropy of ``probabilities``, in
+        bits (0: certain, 1: a coin toss); CNN methods only.
+    mirror_spread : (40, 40, 40) float32 or None
+        With ``symmetric=True``: the standard deviation of the probabilities over the grid's
+        eight mirror images, where the answer depends on how the network looks at the view.
     timings : dict
         Seconds per stage, including ``"total"``.
     warnings : list of str
@@ -67,6 +73,8 @@ class Completion:
     grid: Optional[VoxelGrid] = None
     occupancy: Optional[np.ndarray] = None
     probabilities: Optional[np.ndarray] = None
+    uncertainty: Optional[np.ndarray] = None
+    mirror_spread: Optional[np.ndarray] = None
     timings: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
 
@@ -109,6 +117,18 @@ def register(name: str):
         METHODS[name] = func
         return func
     return deco
+
+
+def binary_entropy(p) -> np.ndarray:
+    """Entropy in bits of Bernoulli probabilities (0 at 0 and 1, 1 at 0.5).
+
+    >>> binary_entropy([0.0, 0.5, 1.0]).tolist()
+    [0.0, 1.0, 0.0]
+    """
+    p = np.clip(np.asarray(p, dtype=np.float64), 0.0, 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        h = -(p * np.log2(p) + (1 - p) * np.log2(1 - p))
+    return np.nan_to_num(h, nan=0.0).astype(np.float32)
 
 
 def _finite_cloud(points, name: str, warnings: list) -> np.ndarray:

@@ -21,8 +21,8 @@ import numpy as np
 from ..errors import InputError
 from ..models.inputs import OFFSET_LAYOUTS
 from ..models.precision import predictor
-from ..models.symmetry import average_over_symmetries
-from .base import Completion, register
+from ..models.symmetry import mirror_probabilities
+from .base import Completion, binary_entropy, register
 from .surface import extract_surface
 
 __all__ = ["complete_cnn", "complete_depth_cnn", "network_input", "resolve_model"]
@@ -98,8 +98,14 @@ def _run(depth, tactile, grid, sw, model, surface, surface_options, use_touch: b
         offsets = grid.point_offsets(depth) if channels in OFFSET_LAYOUTS else None
         x = network_input(net, depth_occ, tactile_occ, offsets)
         predict = predictor(net, precision)
+        spread = None
         if symmetric:
-            prob = average_over_symmetries(predict, x, channels)
+            images = mirror_probabilities(predict, x, channels)
+            prob = np.zeros(images.shape[1:], dtype=np.float32)
+            for image in images:          # the order of average_over_symmetries
+                prob += image
+            prob /= len(images)
+            spread = images.std(axis=0)[0]
         else:
             prob = np.asarray(predict(x), dtype=np.float32)
     if prob.shape != (1,) + grid.shape:
@@ -113,7 +119,8 @@ def _run(depth, tactile, grid, sw, model, surface, surface_options, use_touch: b
     if len(mesh.faces) == 0:
         warnings.append("the completion is empty: the network predicts no occupied voxel")
     return Completion(mesh=mesh, method="", grid=grid, occupancy=prob >= 0.5,
-                      probabilities=prob, warnings=warnings)
+                      probabilities=prob, uncertainty=binary_entropy(prob),
+                      mirror_spread=spread, warnings=warnings)
 
 
 @register("cnn")

@@ -40,9 +40,24 @@ def report(result, args) -> dict:
                  "watertight": bool(mesh.is_watertight),
                  "volume_m3": float(mesh.volume) if mesh.is_watertight else None,
                  "bounds_m": mesh.bounds.tolist()},
+        "uncertainty": _uncertainty_summary(result),
         "timings_s": {k: float(v) for k, v in result.timings.items()},
         "warnings": list(result.warnings),
     }
+
+
+def _uncertainty_summary(result):
+    # how unsure the network is, in a few numbers (network methods only)
+    if result.uncertainty is None:
+        return None
+    h = result.uncertainty
+    out = {"mean_entropy_bits_occupied": float(h[result.occupancy].mean())
+           if result.occupancy.any() else 0.0,
+           "voxels_over_half_a_bit": int((h > 0.5).sum()), "max_entropy_bits": float(h.max())}
+    if result.mirror_spread is not None:
+        out["max_mirror_spread"] = float(result.mirror_spread.max())
+        out["voxels_mirror_spread_over_0.1"] = int((result.mirror_spread > 0.1).sum())
+    return out
 
 
 def _model_arg(model):

@@ -44,7 +44,8 @@ from ..errors import InputError
 from .inputs import CHANNEL_COUNTS, OFFSET_LAYOUTS
 
 __all__ = ["Symmetry", "SYMMETRIES", "apply_symmetry", "invert_symmetry",
-           "apply_symmetry_to_input", "invert_symmetry_of_input", "average_over_symmetries"]
+           "apply_symmetry_to_input", "invert_symmetry_of_input", "average_over_symmetries",
+           "mirror_probabilities"]
 
 
 class Symmetry(NamedTuple):
@@ -176,6 +177,29 @@ def average_over_symmetries(predict: Callable[[np.ndarray], np.ndarray],
     -------
     (B, X, Y, Z) float32
     """
+    images = mirror_probabilities(predict, x, channels)
+    out = np.zeros(images.shape[1:], dtype=np.float32)
+    for image in images:
+        out += image
+    return out / len(SYMMETRIES)
+
+
+def mirror_probabilities(predict: Callable, x, channels: str = "merged") -> np.ndarray:
+    """The network's probabilities for each of the grid's mirror images of the inputs, each
+    mapped back onto the input's grid.
+
+    Their mean is :func:`average_over_symmetries`; their spread says where the network's
+    answer depends on which way round it looks at the view, a measure of its uncertainty.
+
+    Parameters
+    ----------
+    predict, x, channels
+        As for :func:`average_over_symmetries`.
+
+    Returns
+    -------
+    (8, B, X, Y, Z) float32
+    """
     x = np.asarray(x, dtype=np.float32)
     if x.ndim != 5 or x.shape[2] != x.shape[3]:
         raise InputError(f"need inputs of shape (B, C, X, X, Z); got {x.shape}")
@@ -185,7 +209,5 @@ def average_over_symmetries(predict: Callable[[np.ndarray], np.ndarray],
     if p.shape != (len(stacked),) + x.shape[2:]:
         raise InputError(f"predict returned shape {p.shape}; expected "
                          f"{(len(stacked),) + x.shape[2:]}")
-    out = np.zeros((b,) + x.shape[2:], dtype=np.float32)
-    for k, s in enumerate(SYMMETRIES):
-        out += invert_symmetry(p[k * b:(k + 1) * b], s)
-    return out / len(SYMMETRIES)
+    return np.stack([invert_symmetry(p[k * b:(k + 1) * b], s)
+                     for k, s in enumerate(SYMMETRIES)]).astype(np.float32)
