@@ -156,6 +156,16 @@ def _add_complete(sub) -> None:
                         "or a ROS CameraInfo YAML")
     p.add_argument("--mask", metavar="IMAGE",
                    help="with --depth-image: only pixels where this image is non-zero")
+    p.add_argument("--scene", action="store_true",
+                   help="with --depth-image: the image shows a table scene; remove the support "
+                        "plane and complete one object (the one nearest the image centre, or "
+                        "at --pixel)")
+    p.add_argument("--pixel", default=None, metavar="U,V",
+                   help="with --scene: complete the object seen at this pixel (column, row)")
+    p.add_argument("--camera-pose", default=None, metavar="FILE",
+                   help="camera-to-world pose (4x4 text or JSON), for --frame world")
+    p.add_argument("--frame", choices=["camera", "world"], default="camera",
+                   help="frame of the written mesh (world needs --camera-pose; default camera)")
     p.add_argument("--depth-scale", type=float, default=None, metavar="METRES",
                    help="with --depth-image: metres per stored unit (default: 0.001 for "
                         "integer images, 1 for float ones)")

@@ -222,7 +222,7 @@ def read_mask(path, shape: Optional[tuple] = None) -> np.ndarray:
 
 
 def cloud_from_depth_image(depth, intrinsics: Intrinsics, mask=None,
-                           depth_scale: float = 1.0) -> np.ndarray:
+                           depth_scale: float = 1.0, return_pixels: bool = False):
     """Back-project a depth image into a cloud in the camera's optical frame.
 
     Parameters
@@ -235,11 +235,14 @@ def cloud_from_depth_image(depth, intrinsics: Intrinsics, mask=None,
         Only pixels where it is true (non-zero) become points.
     depth_scale : float
         Metres per unit of an array ``depth`` (ignored for a path, whose format says).
+    return_pixels : bool
+        Also return the (row, column) pixel of every point.
 
     Returns
     -------
     (N, 3) float64
         One point per valid pixel, row by row.
+    pixels : (N, 2) int, optional
 
     Examples
     --------
@@ -278,4 +281,7 @@ def cloud_from_depth_image(depth, intrinsics: Intrinsics, mask=None,
     zz = z[v, u]
     x = (u - intrinsics.cx) * zz / intrinsics.fx
     y = (v - intrinsics.cy) * zz / intrinsics.fy
-    return np.stack([x, y, zz], axis=1)
+    points = np.stack([x, y, zz], axis=1)
+    if return_pixels:
+        return points, np.stack([v, u], axis=1)
+    return points

@@ -84,9 +84,16 @@ def run_cli(args) -> int:
                      {"--depth": args.depth, "--depth-image": image,
                       "--intrinsics": getattr(args, "intrinsics", None),
                       "--mask": getattr(args, "mask", None), "--tactile": args.tactile,
+                      "--camera-pose": getattr(args, "camera_pose", None),
                       "--model": [m for m in (args.model or []) if Path(m).exists()]})
+    if getattr(args, "frame", "camera") == "world" and getattr(args, "camera_pose", None) is None:
+        raise InputError("--frame world needs --camera-pose (camera to world)")
+    pose = None
+    if getattr(args, "camera_pose", None) is not None:
+        from ..tabletop import read_camera_pose
+        pose = read_camera_pose(args.camera_pose)
     if image is None:
-        for flag in ("intrinsics", "mask", "depth_scale"):
+        for flag in ("intrinsics", "mask", "depth_scale", "pixel"):
             if getattr(args, flag, None) is not None:
                 raise InputError(f"--{flag.replace('_', '-')} goes with --depth-image")
     symmetric = bool(getattr(args, "symmetric", False))
@@ -99,12 +106,27 @@ def run_cli(args) -> int:
     if image is not None:
         if getattr(args, "intrinsics", None) is None:
             raise InputError("--depth-image needs --intrinsics (JSON or a ROS CameraInfo YAML)")
-        depth = io.cloud_from_depth_image(
-            io.read_depth_image(image, getattr(args, "depth_scale", None)),
-            io.read_intrinsics(args.intrinsics), mask=getattr(args, "mask", None))
+        img = io.read_depth_image(image, getattr(args, "depth_scale", None))
+        depth, pixels = io.cloud_from_depth_image(img, io.read_intrinsics(args.intrinsics),
+                                                  mask=getattr(args, "mask", None),
+                                                  return_pixels=True)
         if not len(depth):
             raise InputError(f"{image}: no pixel with a depth" +
                              (" inside the mask" if getattr(args, "mask", None) else ""))
+        if getattr(args, "scene", False):
+            from ..segmentation import segment_scene
+            at = None
+            if getattr(args, "pixel", None):
+                parts = str(args.pixel).split(",")
+                if len(parts) != 2 or not all(p.strip().lstrip("-").isdigit() for p in parts):
+                    raise InputError(f"--pixel takes U,V (column, row); got {args.pixel!r}")
+                at = (int(parts[0]), int(parts[1]))
+            seg = segment_scene(depth, pixels, img.shape, pixel=at)
+            for w in seg.warnings:
+                print(f"visuotactile complete: warning: {w}", file=sys.stderr)
+            depth = seg.object_points
+    elif getattr(args, "scene", False):
+        raise InputError("--scene goes with --depth-image")
     else:
         depth = io.read_cloud(args.depth)
     tactile = None if args.tactile is None else io.read_cloud(args.tactile)
@@ -124,6 +146,8 @@ def run_cli(args) -> int:
         print(f"visuotactile complete: error: the {args.method} completion is empty; "
               "no mesh written", file=sys.stderr)
         return 1
+    if getattr(args, "frame", "camera") == "world":
+        result.mesh.apply_transform(pose)
     io.write_mesh(out, result.mesh)
     if args.report is not None:
         with io.atomic_write(args.report, "w") as f:
