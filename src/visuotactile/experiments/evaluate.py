@@ -262,7 +262,7 @@ def report(result: dict, out_json, figures: bool = True, title: str = "") -> dic
 
     out_json = Path(out_json)
     write_json(out_json, result)
-    from .provenance import stamp
+    from ..provenance import stamp
 
     md = markdown_table(result["methods"], title or "all views")
     if result.get("provenance"):
@@ -369,7 +369,7 @@ def run_cli(args) -> int:
     result["config"]["meshes"] = str(args.meshes)
     result["config"].update({k: v for k, v in config.items() if k in ("split", "models")})
     result["config"]["wall_s"] = time.perf_counter() - t0
-    from .provenance import provenance
+    from ..provenance import provenance
     result["provenance"] = provenance(getattr(args, "command_line", None), methods,
                                       config.get("models"))
     r = report(result, args.out)

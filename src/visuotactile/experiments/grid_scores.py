@@ -209,10 +209,18 @@ def run_cli(args) -> int:
              "|---|" + "---|" * len(splits)]
     lines += [f"| {name} | " + " | ".join(f"{table[name][s]['jaccard']:.4f}" for s in splits)
               + " |" for name in names]
+    from ..provenance import file_hash, provenance, stamp
+
+    prov = provenance(getattr(args, "command_line", None))
+    prov["weights"] = {m: {"path": m, "sha256": file_hash(m) if Path(m).is_file() else None}
+                       for m in args.model}
+    prov["data_sha256"] = file_hash(args.data)
+    lines += ["", stamp(prov).strip()]
     print("\n".join(lines))
     if args.out:
         write_json(args.out, {"data": str(args.data), "symmetric": bool(args.symmetric),
                               "precision": args.precision, "max_views": args.max_views,
-                              "models": list(args.model), "scores": table})
+                              "models": list(args.model), "scores": table,
+                              "provenance": prov})
         print(f"wrote {args.out}")
     return 0

@@ -313,8 +313,11 @@ def run_cli(args) -> int:
                          "paper's filter; nothing was written")
     result["config"]["meshes"] = str(args.meshes)
     result["config"]["wall_s"] = time.perf_counter() - t0
+    from ..provenance import provenance, stamp
+    result["provenance"] = provenance(getattr(args, "command_line", None), methods)
     write_json_atomic(out, result)
     md = grasp_markdown(result["methods"], f"grasping (Tables III, IV, V), {protocol} protocol")
+    md += "\n" + stamp(result["provenance"])
     md_path = write_text_atomic(out.with_suffix(".md"), md)
     save.finish()
     print(md)

@@ -49,7 +49,7 @@ def provenance(command: Optional[str], methods=(), models: Optional[dict] = None
     models : dict, optional
         Method -> checkpoint used instead of the shipped weights.
     """
-    from ..models.checkpoint import shipped_weights
+    from .models.checkpoint import shipped_weights
 
     weights = {}
     for m in methods:
