@@ -32,6 +32,12 @@ def box_and_ball_file(folder: Path, **config) -> Path:
 
 
 @pytest.fixture(scope="session")
+def make_box_and_ball():
+    """:func:`box_and_ball_file` itself, for tests that build one with their own settings."""
+    return box_and_ball_file
+
+
+@pytest.fixture(scope="session")
 def small_triplet_file(tmp_path_factory):
     """:func:`box_and_ball_file` with Algorithm 1 touches, built once for the whole run."""
     return box_and_ball_file(tmp_path_factory.mktemp("box_and_ball"))

@@ -342,12 +342,11 @@ def test_cli_hparam_reaches_the_architecture_and_bad_ones_are_refused(tmp_path, 
     assert not (tmp_path / "x.pt").exists()
 
 
-def test_augmented_runs_resume_and_use_workers_without_changing_the_draws(tmp_path):
+def test_augmented_runs_resume_and_use_workers_without_changing_the_draws(tmp_path,
+                                                                         make_box_and_ball):
     # touch and mirror augmentation draw from (seed, item, step, slot): a resumed run, and a
     # run whose items are loaded by worker processes, see exactly the same training views
-    from conftest import box_and_ball_file
-
-    data = box_and_ball_file(tmp_path, views_per_mesh=4, touch_model="mixed", moves=[2, 4])
+    data = make_box_and_ball(tmp_path, views_per_mesh=4, touch_model="mixed", moves=[2, 4])
     kw = dict(inputs="depth+tactile", channels="separate+offsets", hparams=SMALL, batch_size=4,
               lr=1e-3, eval_every=2, eval_batches=1, seed=5, threads=1, touch_augment=True,
               mirror_augment=True, touch_drop=0.3, progress=False, log=lambda *_: None)
