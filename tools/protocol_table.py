@@ -108,8 +108,9 @@ def main(argv=None) -> int:
         page += ["## The touch curve (live protocol)", ""] + curve + [""]
         c = (_load(results / "touch_curve.json") or {}).get("provenance", {}).get("command")
         if c:
-            page += [f"Command: `{c}`; figure: [touch_curve_touch_curve.png]"
-                     "(touch_curve_touch_curve.png).", ""]
+            fig = Path(args.out).parent.resolve()
+            rel = (results.resolve() / "touch_curve_touch_curve.png").relative_to(fig)
+            page += [f"Command: `{c}`; figure: [touch_curve_touch_curve.png]({rel}).", ""]
     prev = previous_table(results)
     if prev:
         page += ["## Against the networks shipped before (same views)", ""] + prev + [""]
