@@ -52,7 +52,11 @@ def main(argv=None) -> dict:
     rows, seg_s = [], []
     for oi, (name, mesh) in enumerate(objects):
         for k in range(args.scenes):
-            s = table_scene(mesh, seed=[oi, k], name=name)
+            try:
+                s = table_scene(mesh, seed=[oi, k], name=name)
+            except InputError as exc:          # an object too small to see from there
+                print(f"  {name} scene {k}: {exc}")
+                continue
             K = s.camera.image_intrinsics()
             pts, px = cloud_from_depth_image(s.depth, K, return_pixels=True)
             truth_px = s.object_mask[px[:, 0], px[:, 1]]

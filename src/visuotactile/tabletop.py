@@ -136,7 +136,8 @@ def _distractor(rng) -> trimesh.Trimesh:
 
 def table_scene(mesh: trimesh.Trimesh, seed=0, name: str = "object", n_distractors: int = 2,
                 distance=(0.5, 1.2), elevation_deg=(20.0, 60.0), noise=None,
-                camera: Camera = Camera(), table_size: float = 1.2) -> TableScene:
+                camera: Camera = Camera(), table_size: float = 1.2,
+                min_object_pixels: int = 200, max_tries: int = 10) -> TableScene:
     """An object resting on a table with distractors, and the depth image a robot sees.
 
     Parameters
@@ -156,6 +157,10 @@ def table_scene(mesh: trimesh.Trimesh, seed=0, name: str = "object", n_distracto
     camera : Camera
     table_size : float
         Side of the square table top, metres.
+    min_object_pixels : int
+        A scene where a distractor hides the object (fewer pixels of it in view) is drawn
+        again, up to ``max_tries`` times.
+    max_tries : int
 
     Returns
     -------
@@ -164,6 +169,17 @@ def table_scene(mesh: trimesh.Trimesh, seed=0, name: str = "object", n_distracto
     rng = np.random.default_rng(seed)
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise InputError("table_scene needs a non-empty trimesh.Trimesh")
+    for _ in range(max(1, int(max_tries))):
+        scene = _one_scene(mesh, rng, name, n_distractors, distance, elevation_deg, noise,
+                           camera, table_size)
+        if scene.object_mask.sum() >= min_object_pixels:
+            return scene
+    raise InputError(f"{name}: no scene in {max_tries} tries shows {min_object_pixels} pixels "
+                     "of the object (too small for the camera's distance?)")
+
+
+def _one_scene(mesh, rng, name, n_distractors, distance, elevation_deg, noise, camera,
+               table_size) -> TableScene:
     T = stable_pose(mesh, rng)
     obj = mesh.copy()
     obj.apply_transform(T)
