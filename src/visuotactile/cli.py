@@ -13,9 +13,10 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import shlex
 import sys
 
-from .errors import InputError
+from .errors import InputError, one_line
 
 __all__ = ["main", "build_parser"]
 
@@ -328,10 +329,6 @@ def build_parser() -> argparse.ArgumentParser:
 RESUMABLE = ("dataset build", "train", "evaluate", "grasp evaluate", "experiment shapes")
 
 
-def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split())
-
-
 def _command_name(args) -> str:
     action = getattr(args, "dataset_command", None) or getattr(args, "grasp_command", None) \
         or getattr(args, "experiment_command", None)
@@ -341,13 +338,12 @@ def _command_name(args) -> str:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    import shlex
     args.command_line = shlex.join(["visuotactile", *(sys.argv[1:] if argv is None else argv)])
     name = _command_name(args)
     try:
         rc = args.func(args)
     except (InputError, FileNotFoundError, IsADirectoryError, NotADirectoryError) as exc:
-        print(f"visuotactile {name}: error: {_one_line(exc)}", file=sys.stderr)
+        print(f"visuotactile {name}: error: {one_line(exc)}", file=sys.stderr)
         return 2
     except BrokenPipeError:
         # the reader went away (``visuotactile dataset info F | head``): not an error of ours;

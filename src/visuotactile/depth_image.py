@@ -33,7 +33,7 @@ from typing import Optional
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, one_line
 
 __all__ = ["Intrinsics", "read_intrinsics", "read_depth_image", "read_mask",
            "cloud_from_depth_image", "DEPTH_IMAGE_FORMATS"]
@@ -126,7 +126,7 @@ def read_intrinsics(path) -> Intrinsics:
         try:
             d = yaml.safe_load(text)
         except yaml.YAMLError as exc:
-            raise InputError(f"{path}: not YAML ({' '.join(str(exc).split())})") from None
+            raise InputError(f"{path}: not YAML ({one_line(exc)})") from None
     else:
         raise InputError(f"{path}: unknown intrinsics format {path.suffix!r}; expected .json, "
                          ".yaml or .yml")
@@ -163,7 +163,7 @@ def _read_image(path: Path) -> np.ndarray:
 
             img = tifffile.imread(path)
     except Exception as exc:   # decoders raise assorted errors on a damaged file
-        detail = " ".join(str(exc).split())[:160]
+        detail = one_line(exc, 160)
         raise InputError(f"{path}: cannot read as a {ext[1:].upper()} image "
                          f"({type(exc).__name__}: {detail})") from None
     img = np.asarray(img)

@@ -40,7 +40,7 @@ from typing import IO, Iterator, Optional
 import numpy as np
 import trimesh
 
-from .errors import InputError
+from .errors import InputError, one_line
 
 __all__ = [
     "cloud_from_depth_image",
@@ -255,8 +255,7 @@ def read_cloud(path) -> np.ndarray:
         # struct.error, UnicodeDecodeError, ...); all of them mean "not a readable cloud"
         except Exception as exc:
             # one line, however long the parser's own report (pydantic's is 16 lines)
-            detail = " ".join(str(exc).split())
-            detail = detail if len(detail) <= 160 else detail[:157] + "..."
+            detail = one_line(exc, 160)
             raise InputError(f"{path}: cannot read as a {ext[1:].upper()} point cloud "
                              f"({type(exc).__name__}: {detail})") from exc
     return np.ascontiguousarray(points, dtype=np.float64)
@@ -414,8 +413,7 @@ def read_mesh(path) -> trimesh.Trimesh:
         # instead of being dropped silently by trimesh's processing
         loaded = trimesh.load_mesh(path, file_type=ext[1:], process=False)
     except Exception as exc:  # parsers raise assorted errors on corrupt input
-        detail = " ".join(str(exc).split())
-        detail = detail if len(detail) <= 160 else detail[:157] + "..."
+        detail = one_line(exc, 160)
         raise InputError(f"{path}: cannot read as a {ext[1:].upper()} mesh "
                          f"({type(exc).__name__}: {detail})") from exc
     if isinstance(loaded, trimesh.Scene):

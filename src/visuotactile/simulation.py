@@ -5,7 +5,7 @@ This is the one place where a view is simulated, for the dataset builder
 (:mod:`visuotactile.experiments.evaluate`) and the grasp benchmark
 (:mod:`visuotactile.grasping.evaluate`), so that what a network is trained on and what it is
 judged on are made the same way.  The steps are those of Varley et al. 2017 and
-Watkins-Valls et al. 2019 (the project's ``docs/architecture.md``, "Data"):
+Watkins-Valls et al. 2019 (``docs/architecture.md``, sections 1 to 3):
 
 1. the object is posed in front of the camera (:func:`visuotactile.sensing.camera.object_pose`)
    at the working distance, and its depth is ray cast, optionally with Kinect noise;
@@ -48,7 +48,7 @@ from .sensing.observation import Observation
 from .voxelize import solid_occupancy
 
 __all__ = ["SensingConfig", "SimulatedView", "ObjectScene", "simulate_view", "simulate_views",
-           "TOUCH_MODELS", "NOISE_MODELS", "TOUCH_MODEL_CODES", "MIN_DEPTH_VOXELS",
+           "TOUCH_MODELS", "NOISE_MODELS", "MIN_DEPTH_VOXELS",
            "MIN_INSIDE_FRACTION", "PROTOCOLS", "protocol_sensing", "parse_range", "with_moves"]
 
 #: the paper's view filter: at least this many depth voxels ...
@@ -58,8 +58,6 @@ MIN_INSIDE_FRACTION = 0.8
 #: depth noise models: none, the Kinect model of :mod:`visuotactile.sensing.noise`, or
 #: either of the two drawn per view
 NOISE_MODELS = ("none", "kinect", "mixed")
-#: the code of each concrete touch model in a triplet file's ``/views/touch_model``
-TOUCH_MODEL_CODES = {"algorithm1": 0, "hand": 1}
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ from typing import Optional
 import numpy as np
 import trimesh
 
-from .errors import InputError
+from .errors import InputError, one_line
 from .sensing.camera import Camera, render_depth_image
 
 __all__ = ["TableScene", "stable_pose", "camera_looking_at", "table_scene", "write_table_scene",
@@ -271,7 +271,7 @@ def read_camera_pose(path) -> np.ndarray:
         else:
             T = np.loadtxt(path, dtype=np.float64)
     except (ValueError, TypeError) as exc:
-        raise InputError(f"{path}: cannot read a 4 x 4 pose ({' '.join(str(exc).split())})") from None
+        raise InputError(f"{path}: cannot read a 4 x 4 pose ({one_line(exc)})") from None
     if T.shape != (4, 4) or not np.isfinite(T).all():
         raise InputError(f"{path}: expected a 4 x 4 camera-to-world transform; got shape {T.shape}")
     R = T[:3, :3]

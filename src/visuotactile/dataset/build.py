@@ -35,11 +35,11 @@ from ..errors import InputError
 from ..grid import ANCHOR, FILL_FRACTION, GRID_DIM, VoxelGrid, pack
 from ..io import atomic_write, check_outputs
 from ..resume import check_key, key_text
-from ..simulation import (MIN_DEPTH_VOXELS, MIN_INSIDE_FRACTION, TOUCH_MODEL_CODES,
-                          ObjectScene, SensingConfig, simulate_view)
+from ..simulation import (MIN_DEPTH_VOXELS, MIN_INSIDE_FRACTION, ObjectScene, SensingConfig,
+                          simulate_view)
 from ..voxelize import TRUTH_VOXELISER
-from .format import (FORMAT_VERSION, SPLIT_CODES, pad_offsets, pad_touches, write_array,
-                     write_offsets)
+from .format import (FORMAT_VERSION, SPLIT_CODES, TOUCH_MODEL_CODES, pad_offsets, pad_touches,
+                     write_array, write_offsets)
 
 log = logging.getLogger(__name__)
 
@@ -301,12 +301,12 @@ def _load_part(parts: Path, index: int):
 _DTYPES = {"touch_model": np.uint8, "view_index": np.int32, "split": np.uint8}
 
 
-def _assemble(out: Path, parts: Path, specs, mesh_splits, config: BuildConfig) -> dict:
+def _assemble(out: Path, results: list, specs, mesh_splits, config: BuildConfig) -> dict:
+    """Write the triplet file from every mesh's loaded part, in mesh order."""
     import h5py
 
     from ..sensing.camera import Camera
 
-    results = [_load_part(parts, i) for i in range(len(specs))]
     fields = ("depth", "tactile", "truth", "split", "view_index", "rpy",
               "object_to_camera", "grid_center", "voxel_size", "touch_model", "distance")
     cols = {k: [] for k in fields}
@@ -389,9 +389,9 @@ def build_dataset(specs, out, config: BuildConfig, workers: Optional[int] = None
     out = Path(out)
     if out.suffix not in (".h5", ".hdf5"):
         raise InputError(f"output must be an .h5 file; got {out}")
-    parts_dir = out.with_name(out.name + ".parts")
-    if parts_dir.exists() and not parts_dir.is_dir():
-        raise InputError(f"{parts_dir} is a file; the build keeps its parts in that folder")
+    parts = out.with_name(out.name + ".parts")
+    if parts.exists() and not parts.is_dir():
+        raise InputError(f"{parts} is a file; the build keeps its parts in that folder")
     check_outputs({"--out": out}, {"--meshes": [s.ref for s in specs if s.kind == "file"]
                                    + sorted({str(Path(s.ref).parent) for s in specs
                                              if s.kind == "file"})})
@@ -401,7 +401,6 @@ def build_dataset(specs, out, config: BuildConfig, workers: Optional[int] = None
     # checked before anything is written, so a bad value leaves no unfinished build behind
     mesh_splits = assign_mesh_splits(names, config.holdout_meshes, config.seed)
     out.parent.mkdir(parents=True, exist_ok=True)
-    parts = out.with_name(out.name + ".parts")
     parts.mkdir(exist_ok=True)
     cfg_path = parts / "config.json"
     key = {"config": json.loads(config.to_json()), "meshes": names,
@@ -448,12 +447,13 @@ def build_dataset(specs, out, config: BuildConfig, workers: Optional[int] = None
         if pool is not None:
             pool.terminate()
             pool.join()
-    remaining = [i for i in range(len(specs)) if _load_part(parts, i) is None]
+    # every part is read once here, and the file assembled from what was read
+    kept = [_load_part(parts, i) for i in range(len(specs))]
+    remaining = [i for i, r in enumerate(kept) if r is None]
     summary = {"wall_s": time.perf_counter() - t0, "complete": not remaining}
     if remaining:
         summary.update(n_views=n_views, remaining=len(remaining))
         return summary
-    kept = [_load_part(parts, i) for i in range(len(specs))]
     if not any("depth" in r for r in kept):
         # a file of 0 views would "succeed" with nothing: say why instead, and leave no
         # parts behind to block a corrected command
@@ -462,7 +462,7 @@ def build_dataset(specs, out, config: BuildConfig, workers: Optional[int] = None
         raise InputError(f"no view of the {len(specs)} meshes passed the filter, nothing was "
                          f"written: {'; '.join(reasons[:3])}"
                          + (f" (and {len(reasons) - 3} other reasons)" if len(reasons) > 3 else ""))
-    assembled = _assemble(out, parts, specs, mesh_splits, config)
+    assembled = _assemble(out, kept, specs, mesh_splits, config)
     shutil.rmtree(parts, ignore_errors=True)
     res = assembled["results"]
     summary.update(

@@ -39,12 +39,12 @@ import json
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, one_line
 from ..grid import VoxelGrid, unpack
 
 __all__ = ["FORMAT_VERSION", "SPLITS", "SPLIT_CODES", "open_dataset", "read_config",
            "mesh_names_by_split", "split_rows", "view_grid", "pad_offsets", "write_offsets",
-           "read_offsets", "dense_offsets", "pad_touches", "write_array", "reading", "read_touch_model", "TOUCH_MODELS_OF_CODE"]
+           "read_offsets", "dense_offsets", "pad_touches", "write_array", "reading", "TOUCH_MODEL_CODES", "read_touch_model", "TOUCH_MODELS_OF_CODE"]
 
 FORMAT_VERSION = 1
 #: split names in code order
@@ -72,7 +72,7 @@ def open_dataset(path):
         problem = _structure(f, path)
     except (KeyError, RuntimeError, OSError, ValueError, TypeError) as exc:
         # h5py's own report on a file whose object headers were overwritten
-        problem = f"damaged ({' '.join(str(exc).split())})"
+        problem = f"damaged ({one_line(exc)})"
     if problem:
         f.close()
         raise InputError(f"{path} is not a readable visuotactile triplet file: {problem}")
@@ -144,7 +144,7 @@ def _damage(f) -> str:
         index = f["views/mesh_index"][()]
         split = f["views/split"][()]
     except OSError as exc:   # overwritten bytes inside the datasets themselves
-        return f"its arrays cannot be read ({' '.join(str(exc).split())})"
+        return f"its arrays cannot be read ({one_line(exc)})"
     if len(index) and (index.min() < 0 or index.max() >= n_meshes):
         return "/views/mesh_index points outside /meshes"
     if len(split) and split.max() >= len(SPLITS):
@@ -250,7 +250,7 @@ class reading:
         if kind is not None and issubclass(kind, (OSError, RuntimeError, KeyError)) and \
                 not issubclass(kind, FileNotFoundError):
             raise InputError(f"{self.path} is damaged: a stored array cannot be read "
-                             f"({' '.join(str(exc).split())}); rebuild it with 'visuotactile "
+                             f"({one_line(exc)}); rebuild it with 'visuotactile "
                              "dataset build'") from None
         return False
 
@@ -258,6 +258,8 @@ class reading:
 # ----------------------------------------------------------------------------- touches
 #: touch model of each code of ``/views/touch_model``
 TOUCH_MODELS_OF_CODE = ("algorithm1", "hand")
+#: the code of each concrete touch model of :mod:`visuotactile.simulation`
+TOUCH_MODEL_CODES = {name: code for code, name in enumerate(TOUCH_MODELS_OF_CODE)}
 
 
 def pad_touches(points, moves, width: int = 0):

@@ -26,7 +26,7 @@ from ..simulation import (PROTOCOLS, ObjectScene, SimulatedView, protocol_sensin
                           simulate_views, with_moves)
 
 __all__ = ["SimulatedView", "simulate_views", "score_completion", "evaluate_objects",
-           "summarize", "markdown_table", "touch_curve_table", "write_json", "write_text",
+           "summarize", "markdown_table", "touch_curve_table", "write_json",
            "parse_methods", "parse_moves", "run_cli", "ALL_METHODS"]
 
 ALL_METHODS = ("cnn", "depth-cnn", "partial", "convex-hull", "gpis")
@@ -241,11 +241,6 @@ def write_json(path, result: dict) -> Path:
     return write_json_atomic(path, _json_ready(result))
 
 
-def write_text(path, text: str) -> Path:
-    """Write text atomically."""
-    return write_text_atomic(path, text)
-
-
 def report_paths(out_json) -> dict:
     """Every file :func:`report` may write for ``out_json`` (for the output guard)."""
     out = Path(out_json)
@@ -272,7 +267,7 @@ def report(result: dict, out_json, figures: bool = True, title: str = "") -> dic
             md += "\n" + markdown_table(summary, split)
     if result.get("touch_curve"):
         md += "\n" + touch_curve_table(result)
-    paths = {"json": out_json, "markdown": write_text(out_json.with_suffix(".md"), md)}
+    paths = {"json": out_json, "markdown": write_text_atomic(out_json.with_suffix(".md"), md)}
     if figures and result.get("touch_curve"):
         from .figures import touch_curve
         paths["curve"] = touch_curve(result, out_json.with_name(out_json.stem + "_touch_curve.png"))
@@ -326,9 +321,8 @@ def run_cli(args) -> int:
     if moves is not None and touch != "hand":
         raise InputError("--moves counts guarded moves of the hand: use it with --protocol "
                          "hand or live (or --touch hand)")
+    # the contact error is checked with the other sensing values, before any view
     contact_error = float(getattr(args, "contact_error", 0.003))
-    if not (np.isfinite(contact_error) and contact_error >= 0):
-        raise InputError(f"--contact-error must be >= 0 metres; got {contact_error}")
     method_options = {}
     for item in getattr(args, "model", None) or []:
         method, sep, path = str(item).partition("=")

@@ -172,7 +172,7 @@ def run_cli(args) -> int:
     from ..dataset.format import open_dataset, split_rows
     from ..errors import InputError
     from ..models import load_model
-    from .evaluate import write_json
+    from ..io import write_json_atomic
 
     if not Path(args.data).is_file():
         raise InputError(f"dataset {args.data} does not exist")
@@ -218,9 +218,9 @@ def run_cli(args) -> int:
     lines += ["", stamp(prov).strip()]
     print("\n".join(lines))
     if args.out:
-        write_json(args.out, {"data": str(args.data), "symmetric": bool(args.symmetric),
-                              "precision": args.precision, "max_views": args.max_views,
-                              "models": list(args.model), "scores": table,
-                              "provenance": prov})
+        write_json_atomic(args.out, {"data": str(args.data), "symmetric": bool(args.symmetric),
+                                     "precision": args.precision, "max_views": args.max_views,
+                                     "models": list(args.model), "scores": table,
+                                     "provenance": prov})
         print(f"wrote {args.out}")
     return 0

@@ -99,7 +99,8 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
     from ..dataset.build import BuildConfig, build_dataset, mesh_specs
     from ..dataset.format import open_dataset, read_config
     from ..train import train
-    from .evaluate import write_json, write_text
+    from ..io import write_text_atomic
+    from .evaluate import write_json
     from .grid_scores import split_scores
 
     check_variant(variant)
@@ -154,7 +155,7 @@ def run_shapes_experiment(out, variant: str = "hypotheses", n_shapes=None,
     if symmetric:
         result["results_symmetric"] = mirrored
     write_json(out / f"{variant}_results.json", result)
-    write_text(out / f"{variant}_results.md", shapes_markdown(result))
+    write_text_atomic(out / f"{variant}_results.md", shapes_markdown(result))
     return result
 
 
