@@ -4,13 +4,13 @@ VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 
-.PHONY: demo test test-all bench venv clean
+.PHONY: demo test test-all test-cluster bench venv clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	# constraints.txt pins torch==2.13.0, the CPU wheel on this machine's disk.
-	$(BIN)/python -m pip install -q -c constraints.txt -e '.[physics,test]'
+	$(BIN)/python -m pip install -q -c constraints.txt -e '.[physics,serve,test]'
 	touch $(STAMP)
 
 venv: $(STAMP)
@@ -23,6 +23,12 @@ test: $(STAMP)
 
 test-all: $(STAMP)
 	VISUOTACTILE_FUZZ=long $(BIN)/python -m pytest -q -m ''
+
+# Ray (the cluster extra, about 80 MB) is not in the default install: this adds it and runs
+# the engine tests, slow ones included, on a local Ray with 2 CPUs
+test-cluster: $(STAMP)
+	$(BIN)/python -m pip install -q -c constraints.txt -e '.[cluster]'
+	$(BIN)/python -m pytest -q -m '' tests/test_engine.py
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py

@@ -41,3 +41,33 @@ def make_box_and_ball():
 def small_triplet_file(tmp_path_factory):
     """:func:`box_and_ball_file` with Algorithm 1 touches, built once for the whole run."""
     return box_and_ball_file(tmp_path_factory.mktemp("box_and_ball"))
+
+
+@pytest.fixture(scope="session")
+def read_page():
+    """``read_page(path) -> (traces, layout)``: what a 3D page (visuotactile.viewer) hands to
+    ``Plotly.newPlot``, with plotly's base64 arrays decoded to numpy."""
+    import base64
+    import json
+
+    import numpy as np
+
+    def decode(value):
+        if isinstance(value, dict) and "bdata" in value:
+            return np.frombuffer(base64.b64decode(value["bdata"]), dtype=np.dtype(value["dtype"]))
+        if isinstance(value, dict):
+            return {k: decode(v) for k, v in value.items()}
+        return value
+
+    def read(path):
+        text = Path(path).read_text()
+        dec, at = json.JSONDecoder(), text.index("Plotly.newPlot(") + len("Plotly.newPlot(")
+        values = []
+        for _ in range(3):                   # the div id, the traces, the layout
+            while text[at] in " \n\t,":
+                at += 1
+            value, at = dec.raw_decode(text, at)
+            values.append(value)
+        return [decode(t) for t in values[1]], values[2]
+
+    return read

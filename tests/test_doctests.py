@@ -6,7 +6,8 @@ import pytest
 
 MODULES = ["visuotactile.simulation", "visuotactile.depth_image", "visuotactile.io",
            "visuotactile.completion", "visuotactile.completion.base",
-           "visuotactile.sensing.guarded_touch"]
+           "visuotactile.sensing.guarded_touch", "visuotactile.rosbag",
+           "visuotactile.models.device"]
 
 
 @pytest.mark.parametrize("name", MODULES)

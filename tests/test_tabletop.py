@@ -102,3 +102,43 @@ def test_camera_pose_files_are_checked(tmp_path):
         read_camera_pose(tmp_path / "bad.txt")
     T = camera_looking_at([0, 0, 0], 1.0, np.radians(45), 0.0)
     assert T[:3, 3] == pytest.approx([np.sqrt(0.5), 0, np.sqrt(0.5)])
+
+
+def _table_cloud(rng, n=40000, half=0.3):
+    """A level table top at z = 0 seen from above: camera frame +z down the world's -z."""
+    xy = rng.uniform(-half, half, size=(n, 2))
+    return np.c_[xy, np.full(n, 1.0)]
+
+
+def test_a_flat_object_on_a_clean_table_is_found():
+    # a 5 mm coaster: within the widest table band, above a clean table's measured one
+    rng = np.random.default_rng(0)
+    table = _table_cloud(rng)
+    table = table[np.hypot(table[:, 0], table[:, 1]) > 0.05]
+    disc = rng.uniform(-0.05, 0.05, size=(20000, 2))
+    disc = disc[np.hypot(disc[:, 0], disc[:, 1]) <= 0.05]
+    coaster = np.c_[disc, np.full(len(disc), 1.0 - 0.005)]
+    seg = segment_scene(np.vstack([table, coaster]))
+    assert seg.n_clusters == 1
+    assert seg.object_mask[len(table):].all() and not seg.object_mask[:len(table)].any()
+
+
+def test_a_part_standing_over_another_is_the_same_object():
+    # a lid seen from above: its dome, and its knob 3 cm above the dome's middle with the
+    # stem hidden, fall apart by distance alone
+    rng = np.random.default_rng(1)
+    table = _table_cloud(rng)
+    table = table[np.hypot(table[:, 0] - 0.15, table[:, 1]) > 0.04]
+    dome = rng.uniform(-0.1, 0.1, size=(30000, 2))
+    dome = dome[np.hypot(dome[:, 0], dome[:, 1]) <= 0.1]
+    dome = np.c_[dome, 1.0 - 0.01 - 0.01 * (1 - np.hypot(dome[:, 0], dome[:, 1]) / 0.1)]
+    knob = np.c_[rng.uniform(-0.01, 0.01, size=(2000, 2)), np.full(2000, 1.0 - 0.05)]
+    # and a separate can beside it, which stays apart
+    can = np.c_[rng.uniform(-0.03, 0.03, size=(3000, 2)) + [0.15, 0.0], np.full(3000, 0.9)]
+    pts = np.vstack([table, dome, knob, can])
+    seg = segment_scene(pts)
+    assert seg.n_clusters == 2
+    n0 = len(table)
+    lid = slice(n0, n0 + len(dome) + len(knob))
+    assert seg.object_mask[lid].mean() > 0.99 and not seg.object_mask[-len(can):].any()
+    assert len(seg.occluders) == len(pts) - seg.object_mask.sum()

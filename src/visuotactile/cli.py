@@ -39,6 +39,18 @@ def _hparam(text: str) -> tuple[str, object]:
         pass  # a bare word stays a string
     return key.strip(), value
 
+
+def _add_engine(p, tasks: str) -> None:
+    """``--engine`` and ``--address`` (visuotactile.engine) of a command whose work is ``tasks``."""
+    p.add_argument("--engine", choices=["local", "ray"], default="local",
+                   help=f"where the {tasks} run: local worker processes, or Ray tasks (a Ray "
+                        "started here with --workers CPUs, or the cluster at --address; "
+                        "pip install 'visuotactile[cluster]')")
+    p.add_argument("--address", default=None, metavar="HOST:PORT",
+                   help="with --engine ray: a running Ray cluster (e.g. the head node's "
+                        "HOST:6379, or auto)")
+
+
 def _add_demo(sub) -> None:
     """``visuotactile demo``."""
     p = sub.add_parser("demo", help="run the main job on built-in procedural objects")
@@ -69,6 +81,7 @@ def _add_dataset(sub) -> None:
     b.add_argument("--seed", type=int, default=0,
                    help="seed of every draw: splits, views, noise, touches (default 0)")
     b.add_argument("--workers", type=int, default=None, help="worker processes (default: CPU count)")
+    _add_engine(b, "per-mesh tasks")
     b.add_argument("--noise", choices=["none", "kinect", "mixed"], default="none",
                    help="depth noise: none, the Kinect model, or either drawn per view")
     b.add_argument("--touches", type=int, default=40, help="Algorithm 1 touch samples per view")
@@ -152,15 +165,31 @@ def _add_complete(sub) -> None:
     src.add_argument("--depth-image", metavar="IMAGE",
                      help="a depth IMAGE instead (.png 16-bit millimetres, .npy or .tif metres); "
                           "needs --intrinsics")
+    src.add_argument("--bag", metavar="REC",
+                     help="a ROS recording instead (ROS 1 .bag, ROS 2 bag folder, .db3 or "
+                          ".mcap); needs --topic")
+    p.add_argument("--topic", metavar="TOPIC",
+                   help="with --bag: the depth topic, a sensor_msgs/PointCloud2 (camera "
+                        "optical frame) or a depth sensor_msgs/Image (16UC1 mm, 32FC1 m)")
+    p.add_argument("--info-topic", metavar="TOPIC",
+                   help="with --bag and an Image topic: its sensor_msgs/CameraInfo (default: "
+                        "camera_info beside the image, e.g. /camera/depth/camera_info)")
+    p.add_argument("--touch-topic", metavar="TOPIC",
+                   help="with --bag: touches, geometry_msgs/PointStamped (all up to --time) "
+                        "or a sensor_msgs/PointCloud2 (the nearest), in the depth's frame")
+    p.add_argument("--time", type=float, metavar="T",
+                   help="with --bag: seconds from the recording's start; the message nearest "
+                        "it is read (default: the depth topic's first message)")
     p.add_argument("--intrinsics", metavar="FILE",
                    help="camera intrinsics of --depth-image: JSON (fx fy cx cy width height) "
                         "or a ROS CameraInfo YAML")
     p.add_argument("--mask", metavar="IMAGE",
-                   help="with --depth-image: only pixels where this image is non-zero")
+                   help="with --depth-image (or a --bag Image): only pixels where this image "
+                        "is non-zero")
     p.add_argument("--scene", action="store_true",
-                   help="with --depth-image: the image shows a table scene; remove the support "
-                        "plane and complete one object (the one nearest the image centre, or "
-                        "at --pixel)")
+                   help="with --depth-image or --bag: the depth shows a table scene; remove "
+                        "the support plane and complete one object (the one nearest the image "
+                        "centre, or at --pixel)")
     p.add_argument("--pixel", default=None, metavar="U,V",
                    help="with --scene: complete the object seen at this pixel (column, row)")
     p.add_argument("--camera-pose", default=None, metavar="FILE",
@@ -184,6 +213,9 @@ def _add_complete(sub) -> None:
                         "CPUs with AVX512-BF16 or AMX")
     p.add_argument("--out", required=True, help="output MESH (.ply, .obj, .stl)")
     p.add_argument("--report", default=None, help="write a JSON report with timings")
+    p.add_argument("--html", default=None, metavar="PAGE.html",
+                   help="also write an offline 3D page of the depth cloud, the touches and "
+                        "the completion (plotly.js embedded)")
     p.set_defaults(func=_dispatch("completion.command"))
 
 
@@ -234,7 +266,15 @@ def _add_scoring(sub) -> None:
                    default="all",
                    help="only the meshes of this split of the shipped cnn's training data, e.g. "
                         "holdout_mesh: the 12 YCB meshes it never saw (default all)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="processes evaluating objects at once (default: 1 locally, every CPU "
+                        "with --engine ray)")
+    _add_engine(p, "per-object tasks")
     p.add_argument("--out", required=True, help="RESULTS.json")
+    p.add_argument("--html", default=None, metavar="PAGE.html|DIR",
+                   help="also write offline 3D pages of every method and the truth: PAGE.html "
+                        "for the first view of the first mesh, or a folder with the first "
+                        "view of each mesh (at most 20)")
     p.set_defaults(func=_dispatch("experiments.evaluate"))
 
 
@@ -261,6 +301,10 @@ def _add_grasp(sub) -> None:
                         "(default 24)")
     g.add_argument("--no-lift", action="store_true",
                    help="skip the MuJoCo lift test (Table V's lift success)")
+    g.add_argument("--workers", type=int, default=None,
+                   help="processes evaluating objects at once (default: 1 locally, every CPU "
+                        "with --engine ray)")
+    _add_engine(g, "per-object tasks")
     g.set_defaults(func=_dispatch("grasping.evaluate"))
 
 
@@ -309,6 +353,43 @@ def _add_experiment(sub) -> None:
     e.set_defaults(func=_dispatch("experiments.shapes"))
 
 
+def _add_bag(sub) -> None:
+    """``visuotactile bag info``."""
+    p = sub.add_parser("bag", help="inspect a ROS recording")
+    bsub = p.add_subparsers(dest="bag_command", metavar="ACTION")
+    bsub.required = True
+    i = bsub.add_parser("info", help="a recording's length and topics (type, messages)")
+    i.add_argument("recording", help="ROS 1 .bag, ROS 2 bag folder, .db3 or .mcap")
+    i.set_defaults(func=_dispatch("rosbag", "run_info_cli"))
+
+
+def _add_serve(sub) -> None:
+    """``visuotactile serve``."""
+    p = sub.add_parser("serve", help="the completion service over HTTP (POST /complete, "
+                                     "GET /health, GET /methods)")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to listen on (default 127.0.0.1, this machine only: the "
+                        "service has no authentication)")
+    p.add_argument("--port", type=int, default=8000, help="port (default 8000)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="server processes, each with its own networks (default 1)")
+    p.add_argument("--threads", type=int, default=2,
+                   help="completions computed at once per process (default 2)")
+    p.add_argument("--max-body-mb", type=float, default=50.0, metavar="MB",
+                   help="largest request body; a bigger one is refused with 413 (default 50)")
+    p.add_argument("--max-concurrent", type=int, default=32, metavar="N",
+                   help="completions in progress per process; more are refused with 503 "
+                        "(default 32)")
+    p.add_argument("--batch-window-ms", type=float, default=2.0, metavar="MS",
+                   help="network methods, while busy: views arriving within MS of each other "
+                        "share one forward pass, up to 8 (default 2; 0: every view alone)")
+    p.add_argument("--device", default="auto",
+                   help="where the networks run: auto (cuda if present), cpu or cuda")
+    p.add_argument("--precision", choices=["fp32", "bf16"], default="fp32",
+                   help="the networks' arithmetic (see 'complete --precision')")
+    p.set_defaults(func=_dispatch("service"))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="visuotactile",
@@ -322,6 +403,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scoring(sub)
     _add_grasp(sub)
     _add_experiment(sub)
+    _add_bag(sub)
+    _add_serve(sub)
     return parser
 
 
@@ -331,7 +414,7 @@ RESUMABLE = ("dataset build", "train", "evaluate", "grasp evaluate", "experiment
 
 def _command_name(args) -> str:
     action = getattr(args, "dataset_command", None) or getattr(args, "grasp_command", None) \
-        or getattr(args, "experiment_command", None)
+        or getattr(args, "experiment_command", None) or getattr(args, "bag_command", None)
     return f"{args.command} {action}" if action else args.command
 
 

@@ -26,6 +26,7 @@ of the four numbers), or a ROS ``sensor_msgs/CameraInfo`` as YAML (``K`` or ``k`
 """
 from __future__ import annotations
 
+import io
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -92,15 +93,29 @@ def _number(d: dict, key: str, path) -> float:
         raise InputError(f"{path}: {key} must be a number; got {d[key]!r}") from None
 
 
-def read_intrinsics(path) -> Intrinsics:
+def _in_memory(source) -> bool:
+    return isinstance(source, (bytes, bytearray, memoryview)) or hasattr(source, "read")
+
+
+def _bytes_and_label(source, format, what: str):
+    """(bytes, extension, how to name it) of in-memory data given with its format."""
+    ext = "." + str(format or "").lower().lstrip(".")
+    data = source.read() if hasattr(source, "read") else bytes(source)
+    return data, ext, f"the {what}"
+
+
+def read_intrinsics(path, format: Optional[str] = None) -> Intrinsics:
     """Read camera intrinsics from JSON or a ROS ``CameraInfo`` YAML file.
 
     Parameters
     ----------
-    path : str or Path
+    path : str, Path, bytes or binary file object
         ``.json`` (``fx fy cx cy width height``, or ``K width height``) or ``.yaml`` /
         ``.yml`` (``sensor_msgs/CameraInfo``: ``K`` or ``k``, ``width``, ``height``; or a
-        camera calibration file: ``camera_matrix.data``, ``image_width``, ``image_height``).
+        camera calibration file: ``camera_matrix.data``, ``image_width``, ``image_height``);
+        or such a file's bytes, with ``format``.
+    format : str, optional
+        With bytes: ``"json"`` or ``"yaml"`` (with or without a dot).
 
     Returns
     -------
@@ -111,16 +126,21 @@ def read_intrinsics(path) -> Intrinsics:
     InputError
         A missing or unreadable file, or one without the numbers.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such intrinsics file")
-    text = path.read_text(errors="replace")
-    if path.suffix.lower() == ".json":
+    if _in_memory(path):
+        data, suffix, path = _bytes_and_label(path, format, "intrinsics")
+        text = data.decode(errors="replace")
+    else:
+        path = Path(path)
+        if not path.is_file():
+            raise InputError(f"{path}: no such intrinsics file")
+        text = path.read_text(errors="replace")
+        suffix = path.suffix.lower()
+    if suffix == ".json":
         try:
             d = json.loads(text)
         except ValueError as exc:
             raise InputError(f"{path}: not JSON ({exc})") from None
-    elif path.suffix.lower() in (".yaml", ".yml"):
+    elif suffix in (".yaml", ".yml"):
         import yaml
 
         try:
@@ -128,7 +148,7 @@ def read_intrinsics(path) -> Intrinsics:
         except yaml.YAMLError as exc:
             raise InputError(f"{path}: not YAML ({one_line(exc)})") from None
     else:
-        raise InputError(f"{path}: unknown intrinsics format {path.suffix!r}; expected .json, "
+        raise InputError(f"{path}: unknown intrinsics format {suffix!r}; expected .json, "
                          ".yaml or .yml")
     if not isinstance(d, dict):
         raise InputError(f"{path}: expected a mapping of the intrinsics; got {type(d).__name__}")
@@ -144,79 +164,94 @@ def read_intrinsics(path) -> Intrinsics:
                       int(_number(d, "width", path)), int(_number(d, "height", path)))
 
 
-def _read_image(path: Path) -> np.ndarray:
-    ext = path.suffix.lower()
+def _image_source(path, format, what: str):
+    """(source to decode, extension, how to name it) of a path, or of bytes with a format."""
+    if _in_memory(path):
+        data, ext, label = _bytes_and_label(path, format, what)
+        return io.BytesIO(data), ext, label
+    path = Path(path)
+    return path, path.suffix.lower(), str(path)
+
+
+def _read_image(source, ext: str, label: str) -> np.ndarray:
     if ext not in DEPTH_IMAGE_FORMATS:
-        raise InputError(f"{path}: unknown depth image format {ext!r}; expected one of "
+        raise InputError(f"{label}: unknown depth image format {ext!r}; expected one of "
                          f"{', '.join(DEPTH_IMAGE_FORMATS)}")
-    if not path.is_file():
-        raise InputError(f"{path}: no such file")
+    if isinstance(source, Path) and not source.is_file():
+        raise InputError(f"{label}: no such file")
     try:
         if ext == ".npy":
-            img = np.load(path, allow_pickle=False)
+            img = np.load(source, allow_pickle=False)
         elif ext == ".png":
             import imageio.v3 as iio
 
-            img = iio.imread(path)
+            # pillow, the PNG plugin, alone: a damaged file is not offered to every other
+            # plugin imageio has (DICOM and the like)
+            img = iio.imread(source, plugin="pillow", extension=".png")
         else:
             import tifffile
 
-            img = tifffile.imread(path)
+            img = tifffile.imread(source)
     except Exception as exc:   # decoders raise assorted errors on a damaged file
         detail = one_line(exc, 160)
-        raise InputError(f"{path}: cannot read as a {ext[1:].upper()} image "
+        raise InputError(f"{label}: cannot read as a {ext[1:].upper()} image "
                          f"({type(exc).__name__}: {detail})") from None
     img = np.asarray(img)
     if img.ndim == 3 and img.shape[2] == 1:
         img = img[:, :, 0]
     if img.ndim != 2 or img.dtype.kind not in "uif":
-        raise InputError(f"{path}: expected a single-channel image of numbers; got shape "
+        raise InputError(f"{label}: expected a single-channel image of numbers; got shape "
                          f"{img.shape} and dtype {img.dtype}")
     return img
 
 
-def read_depth_image(path, depth_scale: Optional[float] = None) -> np.ndarray:
+def read_depth_image(path, depth_scale: Optional[float] = None,
+                     format: Optional[str] = None) -> np.ndarray:
     """A depth image in metres.
 
     Parameters
     ----------
-    path : str or Path
+    path : str, Path, bytes or binary file object
         ``.png`` (16-bit millimetres), ``.npy`` or ``.tif`` (float metres, or integer
-        millimetres).
+        millimetres); or such a file's bytes, with ``format``.
     depth_scale : float, optional
         Metres per stored unit, overriding the format's (e.g. ``0.0001`` for a 0.1 mm
         sensor).
+    format : str, optional
+        With bytes: ``"png"``, ``"npy"``, ``"tif"`` or ``"tiff"`` (with or without a dot).
 
     Returns
     -------
     (height, width) float64
         Metres; NaN where there is no return.
     """
-    path = Path(path)
-    img = _read_image(path)
+    source, ext, label = _image_source(path, format, "depth image")
+    img = _read_image(source, ext, label)
     if depth_scale is None:
         depth_scale = 0.001 if img.dtype.kind in "ui" else 1.0
     if not (np.isfinite(depth_scale) and depth_scale > 0):
         raise InputError(f"the depth scale must be a positive number of metres per unit; "
                          f"got {depth_scale}")
-    if path.suffix.lower() == ".png" and img.dtype != np.uint16:
-        raise InputError(f"{path}: a PNG depth image must be 16-bit (millimetres); got "
+    if ext == ".png" and img.dtype != np.uint16:
+        raise InputError(f"{label}: a PNG depth image must be 16-bit (millimetres); got "
                          f"{img.dtype}, an ordinary picture?")
     depth = img.astype(np.float64) * float(depth_scale)
     depth[~(depth > 0)] = np.nan
     return depth
 
 
-def read_mask(path, shape: Optional[tuple] = None) -> np.ndarray:
-    """A mask image (non-zero: the object) as bool, checked against an image shape."""
-    path = Path(path)
-    img = _read_image(path) if path.suffix.lower() in DEPTH_IMAGE_FORMATS else None
-    if img is None:
-        raise InputError(f"{path}: unknown mask format {path.suffix!r}; expected one of "
+def read_mask(path, shape: Optional[tuple] = None, format: Optional[str] = None) -> np.ndarray:
+    """A mask image (non-zero: the object) as bool, checked against an image shape.
+
+    ``path`` may be bytes, with ``format`` (as for :func:`read_depth_image`).
+    """
+    source, ext, label = _image_source(path, format, "mask")
+    if ext not in DEPTH_IMAGE_FORMATS:
+        raise InputError(f"{label}: unknown mask format {ext!r}; expected one of "
                          f"{', '.join(DEPTH_IMAGE_FORMATS)}")
-    mask = img != 0
+    mask = _read_image(source, ext, label) != 0
     if shape is not None and mask.shape != tuple(shape):
-        raise InputError(f"{path}: the mask is {mask.shape[1]} x {mask.shape[0]} pixels but "
+        raise InputError(f"{label}: the mask is {mask.shape[1]} x {mask.shape[0]} pixels but "
                          f"the depth image is {shape[1]} x {shape[0]}")
     return mask
 

@@ -15,7 +15,9 @@ extension     format
               structured array with fields x, y, z
 ============  =====================================================================
 
-Meshes are read and written as ``.ply``, ``.obj``, ``.stl`` and ``.off`` by trimesh.
+Meshes are read and written as ``.ply``, ``.obj``, ``.stl`` and ``.off`` by trimesh
+(:func:`encode_mesh` also makes binary glTF, ``.glb``). Clouds are read from memory too
+(``read_cloud(data, format="ply")``), through the same parsers, for uploads.
 
 Precision: ``.npy`` and the text formats keep float64 exactly; PLY and PCD files store
 4-byte floats (trimesh's PLY writer always does, and PCL expects ``FLOAT 4`` for x, y, z),
@@ -32,6 +34,7 @@ a partial file under the requested name.
 from __future__ import annotations
 
 import contextlib
+import io as _io
 import os
 import tempfile
 from pathlib import Path
@@ -52,6 +55,8 @@ __all__ = [
     "write_text_atomic",
     "CLOUD_FORMATS",
     "MESH_FORMATS",
+    "MESH_ENCODINGS",
+    "encode_mesh",
     "read_cloud",
     "write_cloud",
     "read_mesh",
@@ -63,6 +68,8 @@ __all__ = [
 CLOUD_FORMATS = (".ply", ".pcd", ".xyz", ".txt", ".csv", ".npy")
 #: file extensions :func:`read_mesh` and :func:`write_mesh` understand
 MESH_FORMATS = (".ply", ".obj", ".stl", ".off")
+#: the formats :func:`encode_mesh` makes: those of :func:`write_mesh` and GLB (binary glTF)
+MESH_ENCODINGS = MESH_FORMATS + (".glb",)
 
 _TEXT_FORMATS = (".xyz", ".txt", ".csv")
 
@@ -220,14 +227,21 @@ def write_text_atomic(path, text: str) -> Path:
 
 # ---------------------------------------------------------------------------- clouds
 
-def read_cloud(path) -> np.ndarray:
-    """Read a point cloud.
+def read_cloud(source, format: Optional[str] = None, name: Optional[str] = None) -> np.ndarray:
+    """Read a point cloud, from a file or from memory.
 
     Parameters
     ----------
-    path : str or Path
+    source : str, Path, bytes or binary file object
         A ``.ply``, ``.pcd``, ``.xyz``, ``.txt``, ``.csv`` or ``.npy`` file (see the module
-        docstring for what each may hold).
+        docstring for what each may hold), or such a file's bytes (an upload, a request's
+        body) with ``format`` saying which.
+    format : str, optional
+        The format of in-memory data: an extension, with or without its dot (``"ply"``,
+        ``".npy"``); for a path, its extension.
+    name : str, optional
+        How messages name in-memory data (default ``"the PLY data"``, etc.); for a path,
+        the path.
 
     Returns
     -------
@@ -240,15 +254,28 @@ def read_cloud(path) -> np.ndarray:
         If the file is missing, has an unknown extension, cannot be parsed, or does not
         hold three coordinates per point.
     """
-    path = _existing_file(path)
+    if isinstance(source, (bytes, bytearray, memoryview)) or hasattr(source, "read"):
+        ext = "." + str(format or "").lower().lstrip(".")
+        label = name or f"the {ext[1:].upper() or 'cloud'} data"
+        if ext not in CLOUD_FORMATS:
+            raise InputError(f"{label}: unknown point cloud format {format!r}; expected one of "
+                             f"{', '.join(e[1:] for e in CLOUD_FORMATS)}")
+        data = source.read() if hasattr(source, "read") else bytes(source)
+        return _parse_cloud(data, ext, label)
+    path = _existing_file(source)
     ext = _extension(path, CLOUD_FORMATS, "point cloud")
+    return _parse_cloud(path.read_bytes(), ext, str(path))
+
+
+def _parse_cloud(data: bytes, ext: str, label: str) -> np.ndarray:
+    # one parser per format, whether the bytes came from a file or over the network
     if ext in _TEXT_FORMATS:
-        points = _read_text(path)
+        points = _read_text(data, label)
     elif ext == ".npy":
-        points = _read_npy(path)
+        points = _read_npy(data, label)
     else:
         try:
-            points = _read_pcd(path) if ext == ".pcd" else _read_ply(path)
+            points = _read_pcd(data, label) if ext == ".pcd" else _read_ply(data)
         except InputError:
             raise
         # the parsers raise whatever their internals hit on a corrupt file (KeyError,
@@ -256,26 +283,26 @@ def read_cloud(path) -> np.ndarray:
         except Exception as exc:
             # one line, however long the parser's own report (pydantic's is 16 lines)
             detail = one_line(exc, 160)
-            raise InputError(f"{path}: cannot read as a {ext[1:].upper()} point cloud "
+            raise InputError(f"{label}: cannot read as a {ext[1:].upper()} point cloud "
                              f"({type(exc).__name__}: {detail})") from exc
     return np.ascontiguousarray(points, dtype=np.float64)
 
 
-def _read_ply(path: Path) -> np.ndarray:
-    geometry = trimesh.load(path, file_type="ply", process=False)
+def _read_ply(data: bytes) -> np.ndarray:
+    geometry = trimesh.load(_io.BytesIO(data), file_type="ply", process=False)
     if isinstance(geometry, trimesh.Scene):  # what trimesh makes of a PLY with 0 vertices
         parts = [g.vertices for g in geometry.geometry.values() if hasattr(g, "vertices")]
         return np.concatenate(parts) if parts else np.empty((0, 3))
     return np.asarray(geometry.vertices, dtype=np.float64).reshape(-1, 3)
 
 
-def _read_pcd(path: Path) -> np.ndarray:
+def _read_pcd(data: bytes, label: str) -> np.ndarray:
     from pypcd4 import PointCloud  # imported here: only PCD users pay for it
 
-    cloud = PointCloud.from_path(path)
+    cloud = PointCloud.from_fileobj(_io.BytesIO(data))
     missing = [f for f in ("x", "y", "z") if f not in cloud.fields]
     if missing:
-        raise InputError(f"{path}: PCD file has fields {list(cloud.fields)}; "
+        raise InputError(f"{label}: PCD file has fields {list(cloud.fields)}; "
                          f"expected x, y and z (missing {', '.join(missing)})")
     return cloud.numpy(("x", "y", "z"))
 
@@ -288,11 +315,11 @@ def _is_number_row(tokens) -> bool:
     return True
 
 
-def _read_text(path: Path) -> np.ndarray:
+def _read_text(data: bytes, label: str) -> np.ndarray:
     try:
-        text = path.read_text()
+        text = data.decode()
     except UnicodeDecodeError as exc:
-        raise InputError(f"{path}: not a text point cloud ({exc})") from exc
+        raise InputError(f"{label}: not a text point cloud ({exc})") from exc
     rows = []
     for line in text.splitlines():
         line = line.split("#", 1)[0].replace(",", " ").replace(";", " ").strip()
@@ -306,28 +333,34 @@ def _read_text(path: Path) -> np.ndarray:
     try:
         data = np.loadtxt(rows, ndmin=2, dtype=np.float64)
     except ValueError as exc:
-        raise InputError(f"{path}: expected rows of at least 3 numbers (x y z ...) with the "
+        raise InputError(f"{label}: expected rows of at least 3 numbers (x y z ...) with the "
                          f"same number of columns; {exc}") from exc
     if data.shape[1] < 3:
-        raise InputError(f"{path}: expected at least 3 columns (x y z); "
+        raise InputError(f"{label}: expected at least 3 columns (x y z); "
                          f"found {data.shape[1]}")
     return data[:, :3]
 
 
-def _read_npy(path: Path) -> np.ndarray:
+def _read_npy(data: bytes, label: str) -> np.ndarray:
     try:
-        array = np.load(path, allow_pickle=False)
-    except (ValueError, OSError, EOFError) as exc:
-        raise InputError(f"{path}: cannot read as a .npy array ({exc})") from exc
+        array = np.load(_io.BytesIO(data), allow_pickle=False)
+    # a damaged header makes numpy's parser raise what it hits (ValueError, EOFError, and
+    # tokenize.TokenError or SyntaxError from reading the header's dict)
+    except Exception as exc:
+        raise InputError(f"{label}: cannot read as a .npy array ({type(exc).__name__}: "
+                         f"{one_line(exc, 160)})") from exc
+    if not isinstance(array, np.ndarray):      # an .npz archive
+        raise InputError(f"{label}: cannot read as a .npy array (it is an .npz archive); "
+                         "expected one array saved by numpy.save")
     if array.dtype.names is not None:
         if not {"x", "y", "z"} <= set(array.dtype.names):
-            raise InputError(f"{path}: structured array has fields {array.dtype.names}; "
+            raise InputError(f"{label}: structured array has fields {array.dtype.names}; "
                              "expected x, y and z")
         return np.stack([array[f].ravel() for f in ("x", "y", "z")], axis=1)
     if not (np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.integer)):
-        raise InputError(f"{path}: array has dtype {array.dtype}; expected real numbers")
+        raise InputError(f"{label}: array has dtype {array.dtype}; expected real numbers")
     if array.ndim != 2 or array.shape[1] < 3:
-        raise InputError(f"{path}: array has shape {array.shape}; expected (N, 3) "
+        raise InputError(f"{label}: array has shape {array.shape}; expected (N, 3) "
                          "or (N, >3) with x, y, z in the first three columns")
     return array[:, :3]
 
@@ -451,15 +484,41 @@ def write_mesh(path, mesh: trimesh.Trimesh) -> Path:
     """
     path = Path(path)
     ext = _extension(path, MESH_FORMATS, "mesh")
+    data = encode_mesh(mesh, ext, name=str(path))
+    with atomic_write(path) as f:
+        f.write(data)
+    return path
+
+
+def encode_mesh(mesh: trimesh.Trimesh, format: str, name: str = "the mesh") -> bytes:
+    """A triangle mesh as the bytes of a file (what :func:`write_mesh` writes, or an answer
+    sent over the network).
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+    format : str
+        One of :data:`MESH_ENCODINGS`, with or without its dot (``"ply"``, ``".glb"``):
+        PLY and STL binary, OBJ and OFF text, GLB (binary glTF 2.0, which web viewers and
+        game engines read).
+    name : str
+        How messages name the mesh.
+
+    Returns
+    -------
+    bytes
+    """
+    ext = "." + str(format).lower().lstrip(".")
+    if ext not in MESH_ENCODINGS:
+        raise InputError(f"{name}: unknown mesh format {format!r}; expected one of "
+                         f"{', '.join(e[1:] for e in MESH_ENCODINGS)}")
     if not isinstance(mesh, trimesh.Trimesh):
-        raise InputError(f"{path}: expected a trimesh.Trimesh to write; got "
+        raise InputError(f"{name}: expected a trimesh.Trimesh to write; got "
                          f"{type(mesh).__name__}")
     if len(mesh.faces) == 0:
-        raise InputError(f"{path}: refusing to write a mesh with no triangles")
+        raise InputError(f"{name}: refusing to write a mesh with no triangles")
     data = mesh.export(file_type=ext[1:])
-    with atomic_write(path) as f:
-        f.write(data.encode() if isinstance(data, str) else data)
-    return path
+    return data.encode() if isinstance(data, str) else bytes(data)
 
 
 # A depth camera's image is read where the camera's model lives; its cloud is offered here

@@ -3,17 +3,20 @@
 A robot's depth camera sees the object standing on a table among other things.  The
 classical pipeline (Rusu and Cousins 2011, PCL's table-top segmentation) removes the
 dominant plane found by RANSAC (Fischler and Bolles 1981) and splits what stands above it
-into Euclidean clusters; DBSCAN (Ester et al. 1996) is that clustering with a noise label.
-Both come from scikit-learn (``RANSACRegressor``, ``DBSCAN``), a well-kept and light
+into Euclidean clusters (DBSCAN of Ester et al. 1996 with every point a core point).
+The plane fit comes from scikit-learn (``RANSACRegressor``), a well-kept and light
 dependency (Open3D has both too, but is a few hundred megabytes with a GUI stack this
 package does not need).
 
 The plane is fitted as a function ``a u + b v + c`` of the two coordinates it is least
 aligned with (a table seen from above is never parallel to the optical axis), on a random
-subset of the points; every point within :data:`PLANE_THRESHOLD` of it is the table.  What
-lies above the table (on the camera's side) is clustered on a 4 mm grid and each point takes
-its grid cell's label.  The object is the cluster nearest the image centre, or the one under
-a given pixel.
+subset of the points and refined by least squares on its inliers; every point within four
+times the inliers' spread of it (between :data:`MIN_HEIGHT` and :data:`PLANE_THRESHOLD`) is
+the table.  What lies above the table (on the camera's side) is clustered on a 4 mm grid
+(connected components of the cells within :data:`CLUSTER_GAP`, scipy's k-d tree and sparse
+graphs) and each point takes its grid cell's label.  Clusters standing over one another's
+footprint on the table are one object (its own occlusions split it).  The object is the
+cluster nearest the image centre, or the one under a given pixel.
 """
 from __future__ import annotations
 
@@ -24,10 +27,12 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["SceneSegmentation", "segment_scene", "PLANE_THRESHOLD", "CLUSTER_GAP"]
+__all__ = ["SceneSegmentation", "segment_scene", "PLANE_THRESHOLD", "MIN_HEIGHT", "CLUSTER_GAP"]
 
-#: points this close to the fitted plane (metres) are the table
+#: points this close to the fitted plane (metres) are the table at most (the RANSAC band)
 PLANE_THRESHOLD = 0.008
+#: points this close to the refined plane (metres) are the table at least
+MIN_HEIGHT = 0.002
 #: points farther apart than this (metres) belong to different clusters
 CLUSTER_GAP = 0.015
 #: fewest points of a cluster that can be an object
@@ -54,6 +59,8 @@ class SceneSegmentation:
         Cluster of every input point (-1: the table or noise).
     n_clusters : int
     warnings : list of str
+    points : (P, 3) float
+        The scene's cloud as given.
     """
 
     object_points: np.ndarray
@@ -62,14 +69,31 @@ class SceneSegmentation:
     labels: np.ndarray
     n_clusters: int
     warnings: list
+    points: Optional[np.ndarray] = None
+
+    @property
+    def occluders(self) -> np.ndarray:
+        """Every finite point of the scene but the object's: what may hide part of it."""
+        rest = self.points[~self.object_mask]
+        return rest[np.isfinite(rest @ np.ones(3))]
 
 
-def _fit_plane(points: np.ndarray, threshold: float, seed) -> np.ndarray:
+def _fit_plane(points: np.ndarray, threshold: float, seed):
+    """The dominant plane by RANSAC, refined by least squares on its inliers.
+
+    Returns
+    -------
+    plane : (4,) float
+        ``n . p + d = 0`` with ``n`` a unit normal, the camera (the origin) on its positive side.
+    sigma : float
+        Robust spread (1.4826 MAD) of the inliers' distances to the refined plane, metres:
+        how thick the table looks to this camera (its noise and quantisation).
+    """
     from sklearn.linear_model import LinearRegression, RANSACRegressor
 
     rng = np.random.default_rng(seed)
     sample = points if len(points) <= _FIT_SAMPLES else points[
-        rng.choice(len(points), _FIT_SAMPLES, replace=False)]
+        np.sort(rng.choice(len(points), _FIT_SAMPLES, replace=False))]
     best = None
     # fit the plane as a function of the coordinates it is least aligned with: a table seen
     # from above is nearly level in the image's vertical (y) or depth (z) direction; x, the
@@ -97,9 +121,104 @@ def _fit_plane(points: np.ndarray, threshold: float, seed) -> np.ndarray:
         raise InputError("no support plane found in the scene: fewer than a fifth of the points "
                          "lie on one plane (is the table in view?)")
     plane = best[1]
-    if plane[3] < 0:           # the camera (the origin) on the positive side
-        plane = -plane
-    return plane
+    # RANSAC's plane is the line through a minimal sample, tilted by that sample's noise; the
+    # total least-squares plane of all its inliers (their centroid and smallest principal
+    # axis) is the table itself, and the inliers' spread about it says how thick the table
+    # looks, which sets how far above it an object begins
+    # The band shrinks to three times the spread found, so that a flat object inside the
+    # first band (a lid, a plate) stops pulling the plane up after the first pass.
+    # Each pass centres the band on the median of the points near the plane (the table's
+    # majority, not the midway plane a flat object pulls the fit to).
+    refined, band = plane, threshold
+    for _ in range(3):
+        residual = sample @ refined[:3] + refined[3]
+        near = np.abs(residual) < threshold
+        if near.sum() < 3:
+            break
+        inliers = sample[np.abs(residual - np.median(residual[near])) < band]
+        if len(inliers) < 3:
+            break
+        centre = inliers.mean(axis=0)
+        normal = np.linalg.svd(inliers - centre, full_matrices=False)[2][2]
+        refined = np.r_[normal, -normal @ centre]
+        residual = inliers @ refined[:3] + refined[3]
+        sigma = 1.4826 * float(np.median(np.abs(residual - np.median(residual))))
+        band = max(3.0 * sigma, 0.5 * MIN_HEIGHT)
+    if refined[3] < 0:           # the camera (the origin) on the positive side
+        refined = -refined
+    return refined, sigma
+
+
+def _components(centres: np.ndarray, gap: float) -> np.ndarray:
+    """Label of each point: connected components of the graph joining points within ``gap``.
+
+    This is DBSCAN with ``min_samples=1`` (every point a core point), computed with scipy's
+    k-d tree and sparse-graph components, three times faster than scikit-learn's DBSCAN on
+    the few thousand cells of a scene.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(centres).query_pairs(gap, output_type="ndarray")
+    n = len(centres)
+    graph = coo_matrix((np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])),
+                       shape=(n, n))
+    return connected_components(graph, directed=False)[1]
+
+
+def _merge_stacked(points: np.ndarray, labels: np.ndarray, n: int, plane: np.ndarray,
+                   share: float = 0.5, samples: int = 400) -> np.ndarray:
+    """Join clusters one of which stands over the other's footprint on the table.
+
+    The visible surface of one object can fall apart into clusters at its own occlusion
+    boundaries: the knob of a lid seen from above is separated from the dome by the stem the
+    dome hides.  Two things standing on a table cannot overlap in its plane, so a cluster
+    whose points project (along the plane's normal) mostly inside another's footprint (the
+    convex hull of its projection) is part of it.
+
+    Returns
+    -------
+    (n,) int
+        The new label of each old one (0 .. m-1, m <= n).
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    normal = plane[:3]
+    e1 = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(normal, e1)
+    rng = np.random.default_rng(0)
+    flat, hulls = [], []
+    for k in range(n):
+        idx = np.flatnonzero(labels == k)
+        if len(idx) > samples:
+            idx = idx[rng.choice(len(idx), samples, replace=False)]
+        xy = np.stack([points[idx] @ e1, points[idx] @ e2], axis=1)
+        flat.append(xy)
+        try:
+            # the hull's facets as half-planes a . x + b <= 0: a point-in-hull test is one
+            # matrix product
+            hulls.append(ConvexHull(xy).equations)
+        except (QhullError, ValueError):       # a degenerate (collinear) footprint
+            hulls.append(None)
+    parent = list(range(n))
+
+    def root(k):
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+
+    for i in range(n):
+        for j in range(n):
+            if i == j or hulls[i] is None:
+                continue
+            inside = np.all(flat[j] @ hulls[i][:, :2].T + hulls[i][:, 2] <= 1e-9, axis=1)
+            if np.mean(inside) >= share:
+                parent[root(j)] = root(i)
+    roots = np.array([root(k) for k in range(n)])
+    return np.unique(roots, return_inverse=True)[1]
 
 
 def segment_scene(points, pixels=None, image_shape: Optional[tuple] = None,
@@ -120,8 +239,13 @@ def segment_scene(points, pixels=None, image_shape: Optional[tuple] = None,
     pixel : (u, v), optional
         Choose the cluster holding this pixel (column, row) instead of the one nearest the
         image centre.
-    plane_threshold, cluster_gap : float
-        Metres: the table's thickness in the fit, the gap that splits clusters.
+    plane_threshold : float
+        Metres: the widest band about the plane counted as the table. The band actually used
+        is four times the table's measured spread (its noise), at least
+        :data:`MIN_HEIGHT` and at most this, so that a flat object (a lid, a plate) on a
+        clean camera's table is not mistaken for the table.
+    cluster_gap : float
+        Metres: the gap that splits clusters.
     min_points : int
         Fewest points of an object.
     seed : int
@@ -137,35 +261,47 @@ def segment_scene(points, pixels=None, image_shape: Optional[tuple] = None,
         No plane, nothing above it, no cluster at ``pixel``, or the chosen object touching
         the image border.
     """
-    from sklearn.cluster import DBSCAN
-
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise InputError(f"a scene cloud must be (P, 3); got shape {pts.shape}")
-    finite = np.isfinite(pts).all(axis=1)
-    if finite.sum() < 3 * min_points:
-        raise InputError(f"the scene has {int(finite.sum())} finite points; too few to hold a "
+    # a row is finite iff its sum is (a matrix product is ten times faster than
+    # isfinite(...).all(axis=1) on a camera's 300,000 points)
+    finite = np.isfinite(pts @ np.ones(3))
+    n_finite = int(finite.sum())
+    if n_finite < 3 * min_points:
+        raise InputError(f"the scene has {n_finite} finite points; too few to hold a "
                          "table and an object")
-    plane = _fit_plane(pts[finite], plane_threshold, seed)
-    height = pts @ plane[:3] + plane[3]                  # > 0 on the camera's side
-    above = finite & (height > plane_threshold)
+    plane, sigma = _fit_plane(pts if n_finite == len(pts) else pts[finite], plane_threshold,
+                              seed)
+    band_top = float(np.clip(4.0 * sigma, MIN_HEIGHT, plane_threshold))
+    with np.errstate(invalid="ignore"):
+        height = pts @ plane[:3] + plane[3]              # > 0 on the camera's side
+        above = finite & (height > band_top)
     labels = np.full(len(pts), -1, dtype=np.int64)
     if above.sum() < min_points:
         raise InputError("nothing stands on the table: no cluster of at least "
                          f"{min_points} points above the support plane")
     # cluster the occupied cells of a fine grid, then give every point its cell's label
-    cells = np.floor(pts[above] / _CELL).astype(np.int64)
-    uniq, inverse = np.unique(cells, axis=0, return_inverse=True)
-    centres = (uniq + 0.5) * _CELL
-    cell_labels = DBSCAN(eps=cluster_gap, min_samples=1).fit_predict(centres)
-    point_labels = cell_labels[inverse.ravel()]
+    above_idx = np.flatnonzero(above)
+    cells = np.floor(pts[above_idx] / _CELL).astype(np.int64)
+    cells -= cells.min(axis=0)
+    span = cells.max(axis=0) + 1
+    key = (cells[:, 0] * span[1] + cells[:, 1]) * span[2] + cells[:, 2]
+    uniq, inverse = np.unique(key, return_inverse=True)
+    centres = (np.stack(np.unravel_index(uniq, tuple(span)), axis=1) + 0.5) * _CELL
+    point_labels = _components(centres, cluster_gap)[inverse.ravel()]
     counts = np.bincount(point_labels)
     big = np.flatnonzero(counts >= min_points)
     if not len(big):
         raise InputError(f"no cluster of at least {min_points} points stands on the table")
     remap = np.full(len(counts), -1)
     remap[big] = np.arange(len(big))
-    labels[above] = remap[point_labels]
+    labels[above_idx] = remap[point_labels]
+    if len(big) > 1:
+        held = labels >= 0
+        joined = _merge_stacked(pts[held], labels[held], len(big), plane)
+        labels[held] = joined[labels[held]]
+        big = np.arange(int(joined.max()) + 1)
     warnings = []
     have_pixels = pixels is not None and image_shape is not None
     if have_pixels:
@@ -189,14 +325,19 @@ def segment_scene(points, pixels=None, image_shape: Optional[tuple] = None,
         chosen = int(labels[hit[0]])
     else:
         # the cluster nearest the optical axis (the image centre)
-        rays = pts / np.linalg.norm(pts, axis=1, keepdims=True)
-        off_axis = np.hypot(rays[:, 0], rays[:, 1])
-        scores = [np.median(off_axis[labels == k]) for k in range(len(big))]
+        kept = pts[above_idx]
+        off_axis = np.hypot(kept[:, 0], kept[:, 1]) / np.linalg.norm(kept, axis=1)
+        held_labels = labels[above_idx]
+        scores = [np.median(off_axis[held_labels == k]) for k in range(len(big))]
         chosen = int(np.argmin(scores))
     mask = labels == chosen
-    # the object's lowest few millimetres lie within the table's band of the fit: give the
-    # cluster back the band points that touch it
-    band = np.flatnonzero(finite & (np.abs(height) <= plane_threshold) & (height > 0.002))
+    # the object's lowest millimetres lie within the table's band: give the cluster back the
+    # band points that touch it (a noisy camera's band is wide)
+    band = np.flatnonzero(finite & (height <= band_top) & (height > MIN_HEIGHT))
+    if len(band):
+        # only band points beside the object can touch it
+        lo, hi = pts[mask].min(axis=0) - _CELL, pts[mask].max(axis=0) + _CELL
+        band = band[np.all((pts[band] >= lo) & (pts[band] <= hi), axis=1)]
     if len(band):
         from scipy.spatial import cKDTree
 
@@ -213,4 +354,4 @@ def segment_scene(points, pixels=None, image_shape: Optional[tuple] = None,
         warnings.append(f"the scene holds {len(big)} objects on the table; completed the one "
                         + ("at the given pixel" if pixel is not None else
                            "nearest the image centre"))
-    return SceneSegmentation(pts[mask], mask, plane, labels, len(big), warnings)
+    return SceneSegmentation(pts[mask], mask, plane, labels, len(big), warnings, pts)

@@ -138,3 +138,45 @@ def test_unknown_output_format_is_refused_before_any_work(tmp_path, clouds, caps
     rc, _, err = run(capsys, "--depth", clouds[0], "--method", "partial", "--out", tmp_path / "m.gltf")
     assert rc == 2 and "unknown mesh extension '.gltf'" in err
     assert not (tmp_path / "m.gltf").exists()
+
+
+def test_complete_writes_a_3d_page_of_the_clouds_and_the_mesh(tmp_path, clouds, capsys,
+                                                                read_page):
+    depth, tactile = clouds
+    page, out = tmp_path / "pages" / "view.html", tmp_path / "m.ply"
+    rc, _, err = run(capsys, "--depth", depth, "--tactile", tactile, "--method", "convex-hull",
+                     "--out", out, "--html", page)
+    assert rc == 0, err
+    traces, layout = read_page(page)
+    assert [t["type"] for t in traces] == ["scatter3d", "scatter3d", "mesh3d"]
+    assert [a["text"] for a in layout["annotations"]] == ["depth + touch", "convex-hull"]
+    touches = np.stack([traces[1][a] for a in "xyz"], 1)
+    np.testing.assert_allclose(touches, np.loadtxt(tactile), atol=1e-6)
+    # the 36,000-face hull is drawn decimated, on the written mesh's surface
+    mesh = trimesh.load(out)
+    assert 2500 < len(traces[2]["i"]) <= 5000 < len(mesh.faces)
+    drawn = np.stack([traces[2][a] for a in "xyz"], 1)
+    assert trimesh.proximity.closest_point(mesh, drawn)[1].max() < 2e-3     # < a voxel
+    # in the world frame the page shows what the mesh file holds, z up
+    pose = np.eye(4)
+    pose[:3, :3] = trimesh.transformations.euler_matrix(-np.pi / 2, 0, 0)[:3, :3]
+    pose[:3, 3] = [0.5, 0.0, 0.8]
+    np.savetxt(tmp_path / "pose.txt", pose)
+    world = tmp_path / "world.html"
+    rc, _, err = run(capsys, "--depth", depth, "--tactile", tactile, "--method", "convex-hull",
+                     "--out", tmp_path / "w.ply", "--camera-pose", tmp_path / "pose.txt",
+                     "--frame", "world", "--html", world)
+    assert rc == 0, err
+    traces, layout = read_page(world)
+    np.testing.assert_allclose(np.stack([traces[1][a] for a in "xyz"], 1),
+                               trimesh.transform_points(np.loadtxt(tactile), pose), atol=1e-6)
+    assert layout["scene"]["camera"]["up"] == {"x": 0, "y": 0, "z": 1}
+
+
+def test_a_bad_page_name_is_refused_before_any_work(tmp_path, clouds, capsys):
+    base = ["--depth", clouds[0], "--method", "partial", "--out", tmp_path / "m.ply"]
+    rc, _, err = run(capsys, *base, "--html", tmp_path / "page.png")
+    assert rc == 2 and "expected a page name ending in .html" in err
+    rc, _, err = run(capsys, *base, "--report", tmp_path / "p.html", "--html", tmp_path / "p.html")
+    assert rc == 2 and "--html" in err and "is also --report" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["depth.npy", "touch.xyz"]

@@ -32,14 +32,23 @@ def test_convex_hull_of_a_box_scores_near_perfect_and_partial_does_not():
     assert set(c["method"] for c in r["cases"]) == {"partial", "convex-hull"}
 
 
-def test_evaluate_cli_writes_json_table_and_figures(tmp_path, capsys):
+def test_evaluate_cli_writes_json_table_and_figures(tmp_path, capsys, read_page):
     d = tmp_path / "meshes"
     d.mkdir()
     trimesh.creation.icosphere(3, radius=0.04).export(d / "ball.stl")
     out = tmp_path / "res" / "r.json"
     rc = main(["evaluate", "--meshes", str(d), "--views", "1", "--methods", "partial,convex-hull",
-               "--out", str(out)])
+               "--out", str(out), "--html", str(tmp_path / "pages")])
     assert rc == 0
+    # the 3D page of the view: clouds, each method titled with its score, the truth
+    traces, layout = read_page(tmp_path / "pages" / "ball.html")
+    assert [t["type"] for t in traces] == ["scatter3d", "scatter3d", "mesh3d", "mesh3d", "mesh3d"]
+    jaccard = {c["method"]: c["jaccard_80"] for c in json.loads(out.read_text())["cases"]}
+    assert [a["text"] for a in layout["annotations"]] == [
+        "depth + touch", f"partial (Jaccard@80 {jaccard['partial']:.3f})",
+        f"convex-hull (Jaccard@80 {jaccard['convex-hull']:.3f})", "truth"]
+    truth = np.stack([traces[4][a] for a in "xyz"], 1)       # the ball, 1 m in front
+    assert abs(np.linalg.norm(truth - truth.mean(0), axis=1).max() - 0.04) < 1e-3
     res = json.loads(out.read_text())
     assert set(res["methods"]) == {"partial", "convex-hull"}
     for k in ("n", "jaccard_40", "jaccard_80", "hausdorff_mm", "chamfer_mm", "time_s_median"):
@@ -49,6 +58,19 @@ def test_evaluate_cli_writes_json_table_and_figures(tmp_path, capsys):
     assert (tmp_path / "res" / "r_jaccard.png").stat().st_size > 1000
     assert (tmp_path / "res" / "r_completions.png").stat().st_size > 1000
     assert "Table I" in capsys.readouterr().out
+
+
+def test_evaluate_cli_refuses_pages_where_they_cannot_go(tmp_path, capsys):
+    d = tmp_path / "m"
+    d.mkdir()
+    trimesh.creation.icosphere(2, radius=0.04).export(d / "ball.stl")
+    (tmp_path / "afile").write_text("x")
+    for html, fragment in ((d / "pages", "inside the input folder"),
+                           (tmp_path / "afile", "which is a file")):
+        assert main(["evaluate", "--meshes", str(d), "--methods", "partial", "--out",
+                     str(tmp_path / "r.json"), "--html", str(html)]) == 2
+        assert fragment in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile", "m"]
 
 
 def test_evaluate_cli_rejects_unknown_method(tmp_path, capsys):

@@ -23,6 +23,8 @@ for _name in METHOD_MODULES + SURFACE_MODULES:
     import_module(f"{__name__}.{_name}")
 del _name
 
+from .completer import Completer  # noqa: E402  (after the methods it serves have registered)
+
 
 
 def parse_methods(text: str) -> list:
@@ -43,5 +45,5 @@ def parse_methods(text: str) -> list:
     return methods
 
 
-__all__ = ["complete", "Completion", "METHODS", "register", "check_inputs", "METHOD_MODULES",
-           "parse_methods"]
+__all__ = ["complete", "Completion", "Completer", "METHODS", "register", "check_inputs",
+           "METHOD_MODULES", "parse_methods"]

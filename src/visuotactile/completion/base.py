@@ -23,7 +23,7 @@ from ..errors import InputError
 from ..grid import VoxelGrid
 
 __all__ = ["Completion", "Stopwatch", "register", "METHODS", "complete", "check_inputs",
-           "MIN_DEPTH_POINTS", "MAX_EXTENT"]
+           "check_method", "observe", "Observation", "MIN_DEPTH_POINTS", "MAX_EXTENT"]
 
 #: fewest finite depth points a completion is attempted from
 MIN_DEPTH_POINTS = 10
@@ -100,7 +100,12 @@ class Stopwatch:
         try:
             yield
         finally:
-            self.timings[stage] = self.timings.get(stage, 0.0) + time.perf_counter() - t0
+            self.add(stage, time.perf_counter() - t0)
+
+    def add(self, stage: str, seconds: float) -> None:
+        """Count ``seconds`` to ``stage``: work timed once and shared, e.g. one forward pass
+        of a batch of views, each of which waited for all of it."""
+        self.timings[stage] = self.timings.get(stage, 0.0) + float(seconds)
 
 
 def register(name: str):
@@ -233,6 +238,27 @@ def check_inputs(depth_points, tactile_points=None):
     return depth, tactile, grid, warnings
 
 
+def check_method(method: str, options: dict) -> None:
+    """Refuse an unknown method, unknown option names, and option values of the wrong kind.
+
+    Parameters
+    ----------
+    method : str
+        A name in :data:`METHODS`.
+    options : dict
+        The keyword options for the method (as given to :func:`complete`).
+
+    Raises
+    ------
+    InputError
+        Saying which name or value is wrong and what the method takes.
+    """
+    if method not in METHODS:
+        raise InputError(f"unknown completion method {method!r}; expected one of "
+                         f"{', '.join(sorted(METHODS))}")
+    _check_options(method, options)
+
+
 def _check_options(method: str, options: dict) -> None:
     """Unknown option names, and values of the wrong kind, are a user error, not a TypeError
     deep inside a method (nor ``symmetric="no"`` read as true)."""
@@ -277,6 +303,84 @@ def _transform(points: np.ndarray, T: np.ndarray) -> np.ndarray:
     return points @ T[:3, :3].T + T[:3, 3]
 
 
+@dataclass
+class Observation:
+    """One view's clouds as every method receives them: checked, in the camera frame, on a grid.
+
+    Made by :func:`observe`; :meth:`finish` turns a method's result into what
+    :func:`complete` returns. Several observations can be completed together (one forward
+    pass of a network for a batch of views, :class:`visuotactile.completion.completer.Completer`)
+    and each finished on its own.
+
+    Attributes
+    ----------
+    depth, tactile : (N, 3), (K, 3) float
+        The clouds of :func:`check_inputs`, camera frame.
+    grid : VoxelGrid
+    warnings : list of str
+        What :func:`check_inputs` dropped or noticed.
+    stopwatch : Stopwatch
+        The view's stage times so far (``"validate"``).
+    pose : (4, 4) float or None
+        The camera pose the clouds came in, to move the mesh back by.
+    t0 : float
+        ``time.perf_counter()`` when the view's completion began.
+    """
+
+    depth: np.ndarray
+    tactile: np.ndarray
+    grid: VoxelGrid
+    warnings: list
+    stopwatch: Stopwatch
+    pose: Optional[np.ndarray] = None
+    t0: float = 0.0
+
+    def finish(self, result: Completion, method: str) -> Completion:
+        """``result`` of ``method`` in the input's frame, with this view's warnings and times."""
+        if self.pose is not None:
+            result.mesh.apply_transform(self.pose)
+        result.method = method
+        result.warnings = self.warnings + list(result.warnings)
+        result.timings = dict(self.stopwatch.timings)
+        result.timings["total"] = time.perf_counter() - self.t0
+        return result
+
+
+def observe(depth_points, tactile_points=None, camera_pose=None, t0=None) -> Observation:
+    """Check a view's clouds, move them into the camera frame and place the grid.
+
+    Parameters
+    ----------
+    depth_points, tactile_points, camera_pose
+        As for :func:`complete`.
+    t0 : float, optional
+        ``time.perf_counter()`` at which the completion's total time starts (default now).
+
+    Returns
+    -------
+    Observation
+
+    Raises
+    ------
+    InputError
+        Bad clouds (see :func:`check_inputs`) or a ``camera_pose`` that is not rigid.
+    """
+    t0 = time.perf_counter() if t0 is None else t0
+    pose = None
+    if camera_pose is not None:
+        pose = _rigid(camera_pose)
+        inv = np.linalg.inv(pose)
+        # the shapes are checked before the move: a (3, N) array must not be reshaped
+        # into nonsense
+        depth_points = _transform(_finite_cloud(depth_points, "depth", []), inv)
+        if tactile_points is not None:
+            tactile_points = _transform(_finite_cloud(tactile_points, "tactile", []), inv)
+    sw = Stopwatch()
+    with sw("validate"):
+        depth, tactile, grid, warnings = check_inputs(depth_points, tactile_points)
+    return Observation(depth, tactile, grid, warnings, sw, pose, t0)
+
+
 def complete(depth_points, tactile_points=None, method: str = "cnn", camera_pose=None,
              **options) -> Completion:
     """Complete an object's shape from a depth view and optional tactile contacts.
@@ -309,27 +413,7 @@ def complete(depth_points, tactile_points=None, method: str = "cnn", camera_pose
         Unknown method or bad clouds (see :func:`check_inputs`).
     """
     t0 = time.perf_counter()
-    if method not in METHODS:
-        raise InputError(f"unknown completion method {method!r}; expected one of "
-                         f"{', '.join(sorted(METHODS))}")
-    _check_options(method, options)
-    pose = None
-    if camera_pose is not None:
-        pose = _rigid(camera_pose)
-        inv = np.linalg.inv(pose)
-        # the shapes are checked before the move: a (3, N) array must not be reshaped
-        # into nonsense
-        depth_points = _transform(_finite_cloud(depth_points, "depth", []), inv)
-        if tactile_points is not None:
-            tactile_points = _transform(_finite_cloud(tactile_points, "tactile", []), inv)
-    sw = Stopwatch()
-    with sw("validate"):
-        depth, tactile, grid, warnings = check_inputs(depth_points, tactile_points)
-    result = METHODS[method](depth, tactile, grid, sw, **options)
-    if pose is not None:
-        result.mesh.apply_transform(pose)
-    result.method = method
-    result.warnings = warnings + list(result.warnings)
-    result.timings = dict(sw.timings)
-    result.timings["total"] = time.perf_counter() - t0
-    return result
+    check_method(method, options)
+    obs = observe(depth_points, tactile_points, camera_pose, t0=t0)
+    result = METHODS[method](obs.depth, obs.tactile, obs.grid, obs.stopwatch, **options)
+    return obs.finish(result, method)

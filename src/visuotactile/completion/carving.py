@@ -14,6 +14,15 @@ the network.
 The view is re-rasterised from the cloud itself in normalised image coordinates
 ``(x / z, y / z)``, so no camera intrinsics are needed: the pixel pitch is estimated as the
 median spacing of the projected points.
+
+In a scene the silhouette proves less: a point outside the object's silhouette is free only
+where the camera saw past it.  Where something else stands in front of it (a distractor, a
+hand) the view says nothing, and deleting the point there would cut the object behind the
+occluder.  :func:`occluder_depth` rasterises the rest of the scene on the object's pixel grid
+so that :func:`observation_bounds` lifts the silhouette constraint behind it (the
+space-carving rule of Kutulakos and Seitz 2000, "A theory of shape by space carving": only
+what a camera sees through is carved).  A known support plane (the table the object stands
+on) bounds the object from below: nothing of it lies inside the table.
 """
 from __future__ import annotations
 
@@ -25,7 +34,8 @@ from scipy.spatial import cKDTree
 
 from ..errors import InputError
 
-__all__ = ["DepthImage", "depth_image", "observation_bounds", "touch_bounds"]
+__all__ = ["DepthImage", "OccluderDepth", "depth_image", "occluder_depth", "observation_bounds", "touch_bounds",
+           "support_bounds"]
 
 #: projected points used to estimate the pixel pitch (more adds time, not accuracy)
 _PITCH_SAMPLES = 2000
@@ -61,6 +71,12 @@ class DepthImage:
     lo: np.ndarray
     pitch: float
 
+    def pixels(self, points):
+        """Fractional pixel coordinates ``(u, v)`` of points on this image's raster."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        return ((p[:, 0] / p[:, 2] - self.lo[0]) / self.pitch,
+                (p[:, 1] / p[:, 2] - self.lo[1]) / self.pitch)
+
     def lookup(self, points):
         """Observed depth, seen flag and silhouette distance along the rays of points.
 
@@ -79,10 +95,8 @@ class DepthImage:
             Signed distance to the silhouette edge in pixels (bilinear), positive inside;
             -inf outside the image.
         """
-        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         H, W = self.z.shape
-        u = (p[:, 0] / p[:, 2] - self.lo[0]) / self.pitch
-        v = (p[:, 1] / p[:, 2] - self.lo[1]) / self.pitch
+        u, v = self.pixels(points)
         outside = (u < 0) | (u > H - 1) | (v < 0) | (v > W - 1)
         # Bilinear interpolation by hand: four 1-D gathers per image, several times faster
         # than scipy.ndimage.map_coordinates.
@@ -163,13 +177,126 @@ def depth_image(points, pitch: float | None = None, pad: int = 2) -> DepthImage:
     return DepthImage(z=z, seen=seen, inside=inside, lo=lo, pitch=float(pitch))
 
 
+@dataclass(frozen=True)
+class OccluderDepth:
+    """The nearest depth of everything but the object, on the object's pixel grid.
+
+    Attributes
+    ----------
+    z : (H, W) float
+        Nearest occluder depth of each pixel (metres), ``inf`` where nothing else was seen.
+    lo : (2,) float
+        Normalised coordinates of pixel ``[0, 0]``; the pitch is the object image's.
+    pitch : float
+    """
+
+    z: np.ndarray
+    lo: np.ndarray
+    pitch: float
+
+    def lookup(self, points) -> np.ndarray:
+        """Occluder depth along each point's ray (nearest pixel), ``inf`` off the raster."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        H, W = self.z.shape
+        u = np.rint((p[:, 0] / p[:, 2] - self.lo[0]) / self.pitch).astype(np.int64)
+        v = np.rint((p[:, 1] / p[:, 2] - self.lo[1]) / self.pitch).astype(np.int64)
+        ok = (u >= 0) & (u < H) & (v >= 0) & (v < W)
+        out = np.full(len(p), np.inf)
+        out[ok] = self.z[u[ok], v[ok]]
+        return out
+
+
+def occluder_depth(occluders, image: DepthImage, bounds=None) -> OccluderDepth | None:
+    """Rasterise the rest of a scene (what might hide the object) on the object's pixels.
+
+    Parameters
+    ----------
+    occluders : (M, 3) float
+        Every other point the camera saw (the scene's cloud minus the object's), camera frame.
+    image : DepthImage
+        The object's view; its pitch is used.
+    bounds : (2, 3) float, optional
+        A box (camera frame) outside which occluders do not matter (the completion's grid):
+        it bounds the raster's size.
+
+    Returns
+    -------
+    OccluderDepth or None
+        None when no occluder projects near the box. Each pixel holds the nearest depth of
+        its 3 x 3 neighbourhood, so a one-pixel gap between projected points of an occluder
+        does not let the silhouette carve through it.
+    """
+    pts = np.asarray(occluders, dtype=np.float64).reshape(-1, 3)
+    pts = pts[np.isfinite(pts).all(axis=1) & (pts[:, 2] > 0)]
+    if bounds is not None:
+        b = np.asarray(bounds, dtype=np.float64)
+        corners = np.stack(np.meshgrid(*b.T, indexing="ij"), -1).reshape(-1, 3)
+        corners = corners[corners[:, 2] > 0]
+        if not len(corners):
+            return None
+        ab_c = corners[:, :2] / corners[:, 2:3]
+        # an occluder matters only if it is nearer than the box's far side
+        pts = pts[pts[:, 2] < b[1, 2]]
+    if not len(pts):
+        return None
+    ab = pts[:, :2] / pts[:, 2:3]
+    pitch = image.pitch
+    if bounds is not None:
+        lo_ab, hi_ab = ab_c.min(axis=0) - 2 * pitch, ab_c.max(axis=0) + 2 * pitch
+        keep = np.all((ab >= lo_ab) & (ab <= hi_ab), axis=1)
+        pts, ab = pts[keep], ab[keep]
+        if not len(pts):
+            return None
+        lo = lo_ab
+        shape = tuple(np.ceil((hi_ab - lo_ab) / pitch).astype(np.int64) + 1)
+    else:
+        lo = ab.min(axis=0) - pitch
+        shape = tuple(np.ceil((ab.max(axis=0) - lo) / pitch).astype(np.int64) + 2)
+    if np.prod(shape) > (4 * MAX_IMAGE_SIDE) ** 2:
+        # the box is huge in the image (a camera inside the grid): rasterise coarser
+        scale = np.sqrt(np.prod(shape) / (4 * MAX_IMAGE_SIDE) ** 2)
+        pitch = pitch * scale
+        shape = tuple(np.ceil(np.asarray(shape) / scale).astype(np.int64) + 1)
+    idx = np.rint((ab - lo) / pitch).astype(np.int64)
+    idx = np.clip(idx, 0, np.asarray(shape) - 1)
+    zbuf = np.full(shape, np.inf)
+    np.minimum.at(zbuf, (idx[:, 0], idx[:, 1]), pts[:, 2])
+    zbuf = ndimage.minimum_filter(zbuf, size=3, mode="nearest")
+    return OccluderDepth(z=zbuf, lo=np.asarray(lo, dtype=np.float64), pitch=float(pitch))
+
+
+def support_bounds(points, plane, width: float) -> np.ndarray:
+    """Upper bound on an occupancy field from the plane an object stands on.
+
+    Parameters
+    ----------
+    points : (M, 3) float
+        Sample positions, camera frame.
+    plane : (4,) float
+        ``n . p + d = 0`` with ``n`` a unit normal pointing out of the support (towards the
+        camera), as :func:`visuotactile.segmentation.segment_scene` returns it.
+    width : float
+        Half-width of the ramp at the plane (metres).
+
+    Returns
+    -------
+    (M,) float
+        0 inside the support, 1 above it, the ramp between: nothing of an object standing on
+        a table lies inside the table.
+    """
+    pl = np.asarray(plane, dtype=np.float64).reshape(4)
+    height = np.asarray(points, dtype=np.float64).reshape(-1, 3) @ pl[:3] + pl[3]
+    return _ramp(height, width)
+
+
 def _ramp(s: np.ndarray, width: float) -> np.ndarray:
     """Occupancy-like ramp: 0.5 at s = 0, 0 at s <= -width, 1 at s >= width."""
     return np.clip(0.5 + 0.5 * s / width, 0.0, 1.0)
 
 
 def observation_bounds(points, image: DepthImage, width: float, slab: float,
-                       silhouette: bool = True):
+                       silhouette: bool = True, occluders: OccluderDepth | None = None,
+                       margin: float = 0.0):
     """Bounds that one depth view puts on an occupancy field at given points.
 
     Parameters
@@ -185,6 +312,13 @@ def observation_bounds(points, image: DepthImage, width: float, slab: float,
         matter at the surface, and a layer of it keeps thin objects closed.
     silhouette : bool
         Also bound the field to zero outside the silhouette (the visual-hull constraint).
+    occluders : OccluderDepth, optional
+        The rest of the scene (:func:`occluder_depth`): outside the silhouette, a sample is
+        bounded only where the camera saw past it, not behind an occluder.
+    margin : float
+        Pixels by which the silhouette is widened before it carves: a noisy camera loses
+        pixels along an object's outline (the pattern of a structured-light sensor is not
+        seen there), so its silhouette is narrower than the object.
 
     Returns
     -------
@@ -200,7 +334,11 @@ def observation_bounds(points, image: DepthImage, width: float, slab: float,
     lower = np.where(seen & (s <= slab), np.where(s <= width, ramp, 1.0), 0.0)
     if silhouette:
         # lateral distance to the silhouette edge, pixels -> metres at each sample's depth
-        upper = np.minimum(upper, _ramp(inside * image.pitch * p[:, 2], width))
+        carve = _ramp((inside + margin) * image.pitch * p[:, 2], width)
+        if occluders is not None:
+            # behind an occluder the view proves nothing: lift the bound there
+            carve = np.where(occluders.lookup(p) < p[:, 2] - width, 1.0, carve)
+        upper = np.minimum(upper, carve)
     return lower, upper
 
 

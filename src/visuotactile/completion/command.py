@@ -1,10 +1,15 @@
 """``visuotactile complete``: clouds in, a mesh (and optionally a JSON report) out.
 
+The depth is a cloud file, a depth image file with its intrinsics, or a robot's recording
+(``--bag``, read by :mod:`visuotactile.rosbag`); a depth image, from a file or a bag, goes
+through one path (:func:`_cloud_from_image`: back-projection, mask, ``--scene``).
+
 Bad input -- an unreadable or empty cloud, too few finite points, a cloud in millimetres,
 touches outside the depth cloud's grid, an unknown method or output format -- raises
 :class:`~visuotactile.errors.InputError`, which the command line prints as one line with exit
-status 2. Nothing is written unless the completion succeeds, and both files are written
-atomically (the mesh first, then the report), so a failure never leaves a partial file.
+status 2. Nothing is written unless the completion succeeds, and every file is written
+atomically (the mesh first, then the report, then the ``--html`` page of
+:mod:`visuotactile.viewer`), so a failure never leaves a partial file.
 """
 from __future__ import annotations
 
@@ -22,14 +27,22 @@ __all__ = ["run_cli", "report"]
 NETWORK_METHODS = ("cnn", "depth-cnn")
 
 
-def report(result, args) -> dict:
-    """The JSON report of a completion: inputs, grid, mesh summary, timings, warnings."""
+def report(result, args, reading=None, mesh_checks: bool = True) -> dict:
+    """The JSON report of a completion: inputs, grid, mesh summary, timings, warnings.
+
+    ``reading`` (a :class:`visuotactile.rosbag.BagReading`) adds which messages of a
+    recording were read, under ``"bag"``. ``mesh_checks=False`` leaves the mesh's
+    ``watertight`` and ``volume_m3`` out (None): the two take some 10 ms on a 20,000-face
+    mesh, which the completion service does not spend on every answer.
+    """
     mesh = result.mesh
+    watertight = bool(mesh.is_watertight) if mesh_checks else None
     return {
         "method": result.method,
         "depth": str(args.depth) if args.depth is not None else None,
         "depth_image": (None if getattr(args, "depth_image", None) is None
                         else str(args.depth_image)),
+        "bag": None if reading is None else reading.to_dict(),
         "tactile": None if args.tactile is None else str(args.tactile),
         "model": _model_arg(args.model),
         "symmetric": bool(getattr(args, "symmetric", False)),
@@ -37,8 +50,8 @@ def report(result, args) -> dict:
         "out": str(args.out),
         "grid": None if result.grid is None else result.grid.to_dict(),
         "mesh": {"vertices": int(len(mesh.vertices)), "faces": int(len(mesh.faces)),
-                 "watertight": bool(mesh.is_watertight),
-                 "volume_m3": float(mesh.volume) if mesh.is_watertight else None,
+                 "watertight": watertight,
+                 "volume_m3": float(mesh.volume) if watertight else None,
                  "bounds_m": mesh.bounds.tolist()},
         "uncertainty": _uncertainty_summary(result),
         "timings_s": {k: float(v) for k, v in result.timings.items()},
@@ -67,6 +80,92 @@ def _model_arg(model):
     return model
 
 
+def _check_bag_flags(args) -> None:
+    # --topic and its company make sense only with --bag, and --bag only with a topic
+    bag_flags = ("topic", "info_topic", "touch_topic", "time")
+    if getattr(args, "bag", None) is None:
+        for flag in bag_flags:
+            if getattr(args, flag, None) is not None:
+                raise InputError(f"--{flag.replace('_', '-')} goes with --bag")
+        return
+    if args.topic is None:
+        raise InputError("--bag needs --topic: the depth topic (a sensor_msgs/PointCloud2 or "
+                         "a depth sensor_msgs/Image)")
+    if args.tactile is not None and args.touch_topic is not None:
+        raise InputError("--tactile and --touch-topic both give the touches; use one")
+
+
+def _scene_object(points, pixels, image_shape, args):
+    """The segmentation of a table-top scene (``--scene``, ``--pixel``): the object's points,
+    the table and the rest."""
+    from ..segmentation import segment_scene
+
+    at = None
+    if getattr(args, "pixel", None):
+        parts = str(args.pixel).split(",")
+        if len(parts) != 2 or not all(p.strip().lstrip("-").isdigit() for p in parts):
+            raise InputError(f"--pixel takes U,V (column, row); got {args.pixel!r}")
+        at = (int(parts[0]), int(parts[1]))
+    seg = segment_scene(points, pixels, image_shape, pixel=at)
+    for w in seg.warnings:
+        print(f"visuotactile complete: warning: {w}", file=sys.stderr)
+    return seg
+
+
+def scene_surface_options(seg) -> dict:
+    """What a scene adds to the carved surface of a network completion: the rest of the
+    scene as occluders (nothing hidden behind them is carved) and the table as the plane
+    the object stands on (nothing of it lies inside the table)."""
+    return {"occluders": seg.occluders, "support_plane": seg.plane}
+
+
+def _cloud_from_image(image, intrinsics, args, source: str):
+    """The depth cloud of a depth image in metres: back-projected, masked, and with
+    ``--scene`` the one object's (a file's image and a bag's alike).
+
+    Parameters
+    ----------
+    image : (height, width) float
+        Metres, NaN where there is no return.
+    intrinsics : visuotactile.depth_image.Intrinsics
+    args : argparse.Namespace
+        ``mask``, ``scene`` and ``pixel`` are read from it.
+    source : str
+        How to name the image in errors.
+
+    Returns
+    -------
+    depth : (N, 3) float64
+    scene : SceneSegmentation or None
+        With ``--scene``, the segmentation.
+    """
+    mask = getattr(args, "mask", None)
+    depth, pixels = io.cloud_from_depth_image(image, intrinsics, mask=mask, return_pixels=True)
+    if not len(depth):
+        raise InputError(f"{source}: no pixel with a depth" +
+                         (" inside the mask" if mask else ""))
+    if getattr(args, "scene", False):
+        seg = _scene_object(depth, pixels, image.shape, args)
+        return seg.object_points, seg
+    return depth, None
+
+
+def _page(depth, tactile, result, args, pose) -> str:
+    """The ``--html`` page: the clouds completed and the mesh, in the mesh's frame."""
+    from ..viewer import comparison_panels, page_html
+
+    world = getattr(args, "frame", "camera") == "world"
+    if world:
+        import trimesh
+        depth = trimesh.transform_points(depth, pose)
+        tactile = None if tactile is None else trimesh.transform_points(tactile, pose)
+    source = next((str(v) for v in (args.depth, getattr(args, "depth_image", None),
+                                     getattr(args, "bag", None)) if v is not None), "")
+    return page_html(comparison_panels(depth, tactile, {args.method: result.mesh}),
+                     title=f"visuotactile complete: {args.method}, {Path(source).name}",
+                     frame="world" if world else "camera")
+
+
 def run_cli(args) -> int:
     """Run ``visuotactile complete`` (flags: see :mod:`visuotactile.cli`).
 
@@ -79,9 +178,14 @@ def run_cli(args) -> int:
     if out.suffix.lower() not in io.MESH_FORMATS:
         raise InputError(f"--out {out}: unknown mesh extension {out.suffix!r}; expected one of "
                          f"{', '.join(io.MESH_FORMATS)}")
+    page = getattr(args, "html", None)
+    if page is not None:
+        from ..viewer import check_page_path
+        check_page_path(page)
     image = getattr(args, "depth_image", None)
-    io.check_outputs({"--out": out, "--report": args.report},
-                     {"--depth": args.depth, "--depth-image": image,
+    bag = getattr(args, "bag", None)
+    io.check_outputs({"--out": out, "--report": args.report, "--html": page},
+                     {"--depth": args.depth, "--depth-image": image, "--bag": bag,
                       "--intrinsics": getattr(args, "intrinsics", None),
                       "--mask": getattr(args, "mask", None), "--tactile": args.tactile,
                       "--camera-pose": getattr(args, "camera_pose", None),
@@ -93,9 +197,11 @@ def run_cli(args) -> int:
         from ..tabletop import read_camera_pose
         pose = read_camera_pose(args.camera_pose)
     if image is None:
-        for flag in ("intrinsics", "mask", "depth_scale", "pixel"):
+        # a bag's depth image takes a mask and a pixel as a file's does
+        for flag in ("intrinsics", "depth_scale") + (() if bag else ("mask", "pixel")):
             if getattr(args, flag, None) is not None:
                 raise InputError(f"--{flag.replace('_', '-')} goes with --depth-image")
+    _check_bag_flags(args)
     symmetric = bool(getattr(args, "symmetric", False))
     precision = getattr(args, "precision", "fp32")
     for flag, given in (("--model", args.model is not None), ("--symmetric", symmetric),
@@ -103,33 +209,34 @@ def run_cli(args) -> int:
         if given and args.method not in NETWORK_METHODS:
             raise InputError(f"{flag} applies to the network methods "
                              f"({', '.join(NETWORK_METHODS)}); method {args.method!r} takes none")
+    reading = scene = None
     if image is not None:
         if getattr(args, "intrinsics", None) is None:
             raise InputError("--depth-image needs --intrinsics (JSON or a ROS CameraInfo YAML)")
         img = io.read_depth_image(image, getattr(args, "depth_scale", None))
-        depth, pixels = io.cloud_from_depth_image(img, io.read_intrinsics(args.intrinsics),
-                                                  mask=getattr(args, "mask", None),
-                                                  return_pixels=True)
-        if not len(depth):
-            raise InputError(f"{image}: no pixel with a depth" +
-                             (" inside the mask" if getattr(args, "mask", None) else ""))
-        if getattr(args, "scene", False):
-            from ..segmentation import segment_scene
-            at = None
-            if getattr(args, "pixel", None):
-                parts = str(args.pixel).split(",")
-                if len(parts) != 2 or not all(p.strip().lstrip("-").isdigit() for p in parts):
-                    raise InputError(f"--pixel takes U,V (column, row); got {args.pixel!r}")
-                at = (int(parts[0]), int(parts[1]))
-            seg = segment_scene(depth, pixels, img.shape, pixel=at)
-            for w in seg.warnings:
-                print(f"visuotactile complete: warning: {w}", file=sys.stderr)
-            depth = seg.object_points
+        depth, scene = _cloud_from_image(img, io.read_intrinsics(args.intrinsics), args,
+                                         str(image))
+    elif bag is not None:
+        from ..rosbag import read_recording
+        reading = read_recording(bag, args.topic, info_topic=args.info_topic,
+                                 touch_topic=args.touch_topic, time_s=args.time)
+        if reading.image is not None:
+            depth, scene = _cloud_from_image(reading.image, reading.intrinsics, args,
+                                             f"{bag} {args.topic}")
+        elif getattr(args, "mask", None) is not None:
+            raise InputError(f"--mask goes with a depth image; {args.topic} is a PointCloud2")
+        elif getattr(args, "scene", False):
+            scene = _scene_object(reading.points, reading.pixels, reading.image_shape, args)
+            depth = scene.object_points
+        else:
+            depth = reading.points
     elif getattr(args, "scene", False):
-        raise InputError("--scene goes with --depth-image")
+        raise InputError("--scene goes with --depth-image or --bag")
     else:
         depth = io.read_cloud(args.depth)
     tactile = None if args.tactile is None else io.read_cloud(args.tactile)
+    if reading is not None and reading.touches is not None:
+        tactile = reading.touches
     model = _model_arg(args.model)
     if isinstance(model, list):
         from ..models.ensemble import load_ensemble
@@ -139,6 +246,8 @@ def run_cli(args) -> int:
         options["symmetric"] = True
     if precision != "fp32":
         options["precision"] = precision
+    if scene is not None and args.method in NETWORK_METHODS:
+        options["surface_options"] = scene_surface_options(scene)
     result = complete(depth, tactile, method=args.method, **options)
     for warning in result.warnings:
         print(f"visuotactile complete: warning: {warning}", file=sys.stderr)
@@ -148,11 +257,15 @@ def run_cli(args) -> int:
         return 1
     if getattr(args, "frame", "camera") == "world":
         result.mesh.apply_transform(pose)
+    # the page is made before anything is written, so that its failure leaves nothing
+    text = None if page is None else _page(depth, tactile, result, args, pose)
     io.write_mesh(out, result.mesh)
     if args.report is not None:
         with io.atomic_write(args.report, "w") as f:
-            json.dump(report(result, args), f, indent=2)
+            json.dump(report(result, args, reading), f, indent=2)
             f.write("\n")
+    if text is not None:
+        io.write_text_atomic(page, text)
     print(f"wrote {out} ({len(result.mesh.faces)} faces, {args.method}, "
           f"{result.timings['total'] * 1e3:.0f} ms)")
     return 0

@@ -36,7 +36,7 @@ from skimage import measure
 from ..errors import InputError
 from ..grid import VoxelGrid
 from .base import Stopwatch
-from .carving import depth_image, observation_bounds, touch_bounds
+from .carving import depth_image, observation_bounds, occluder_depth, support_bounds, touch_bounds
 
 __all__ = ["SURFACES", "register_surface", "check_probabilities", "extract_surface", "marching_cubes", "sample_implicit", "upsample_linear",
            "erode_thick", "umbrella_operator", "marching_cubes_surface",
@@ -299,6 +299,7 @@ def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
                    level: float = 0.5, upsample: int = 2, order: int = 1, erode: float = 0.5,
                    slab: float = 0.5, touch_radius: float = 0.5, silhouette: bool = True,
                    min_component: float = 0.1, smooth_iterations: int = 5,
+                   occluders=None, support_plane=None, silhouette_margin: float = 0.0,
                    stopwatch=None) -> trimesh.Trimesh:
     """Our extractor: the network's field, bounded by the depth view and the touches.
 
@@ -333,6 +334,13 @@ def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
         observed point or a touch (0 keeps all).
     smooth_iterations : int
         Taubin smoothing passes (0: none).
+    occluders : (M, 3) float, optional
+        The rest of the scene the camera saw (camera frame): behind these points the
+        silhouette carves nothing (:func:`.carving.occluder_depth`), so an object partly
+        hidden by another keeps its hidden part.
+    support_plane : (4,) float, optional
+        The plane the object stands on, ``n . p + d = 0`` with ``n`` towards the camera
+        (:func:`visuotactile.segmentation.segment_scene`): the field is carved below it.
     stopwatch : Stopwatch, optional
         Receives the time of each stage.
 
@@ -380,6 +388,10 @@ def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
         width = h
         if depth is not None and len(depth):
             image = depth_image(depth)
+            hidden = None
+            if occluders is not None and len(np.asarray(occluders).reshape(-1, 3)):
+                hidden = occluder_depth(occluders, image,
+                                        bounds=np.stack([origin, origin + h * np.array(field.shape)]))
             # Bounding the field matters near the observed surface (where the view forces
             # matter) and where the field is high enough to take part in the surface; samples
             # below CARVE_FLOOR are left as they are, which saves most of the work and moves
@@ -392,7 +404,10 @@ def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
             near = ndimage.maximum_filter(near, size=2 * reach + 1)
             cand = np.nonzero(near | (field > CARVE_FLOOR))
             pts = origin + np.stack(cand, axis=1) * h
-            lower, upper = observation_bounds(pts, image, width, slab * grid.voxel_size, silhouette)
+            lower, upper = observation_bounds(pts, image, width, slab * grid.voxel_size, silhouette,
+                                              occluders=hidden, margin=silhouette_margin)
+            if support_plane is not None:
+                upper = np.minimum(upper, support_bounds(pts, support_plane, width))
             field[cand] = np.minimum(np.maximum(field[cand], lower), upper)
         evidence = np.zeros(field.shape, dtype=bool)
         if depth is not None and len(depth):

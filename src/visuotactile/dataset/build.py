@@ -9,9 +9,10 @@ touched from behind by Algorithm 1 or by guarded moves of the simulated hand
 (``--touch-model``).  One view is simulated by :func:`visuotactile.simulation.simulate_view`,
 as in the benchmarks.
 
-The unit of work is a mesh.  Workers process meshes independently, each result is saved
-atomically as a part file in ``OUT.parts/``, and the final HDF5 file is assembled from the
-parts in mesh order and renamed into place.  Re-running the same command therefore resumes
+The unit of work is a mesh.  Workers process meshes independently, here or on Ray
+(:mod:`visuotactile.engine`, ``--engine ray``); each result comes back to this process and
+is saved atomically as a part file in ``OUT.parts/``, and the final HDF5 file is assembled
+from the parts in mesh order and renamed into place.  Re-running the same command therefore resumes
 (finished meshes are not redone), an interrupted build never leaves a half-written dataset,
 and, as every random draw is seeded by (seed, mesh), a resumed build gives the same file as
 an uninterrupted one.
@@ -31,6 +32,7 @@ from typing import Optional
 import numpy as np
 
 from .. import __version__
+from ..engine import check_engine, map_tasks
 from ..errors import InputError
 from ..grid import ANCHOR, FILL_FRACTION, GRID_DIM, VoxelGrid, pack
 from ..io import atomic_write, check_outputs
@@ -153,6 +155,12 @@ def load_spec(spec: MeshSpec):
     raise InputError(f"unknown mesh source kind {spec.kind!r}")
 
 
+def _absolute(spec: MeshSpec) -> MeshSpec:
+    if spec.kind != "file":
+        return spec
+    return MeshSpec(spec.name, spec.kind, str(Path(spec.ref).resolve()))
+
+
 def assign_mesh_splits(names, fraction: float, seed: int) -> np.ndarray:
     """Seeded choice of holdout meshes: a split code (0 train, 2 holdout_mesh) per mesh.
 
@@ -271,8 +279,10 @@ def process_mesh(spec: MeshSpec, config: BuildConfig, mesh_split: int, mesh_seed
 
 
 def _worker(job):
-    index, spec, config, mesh_split, mesh_seed = job
-    return index, process_mesh(spec, config, mesh_split, mesh_seed)
+    # one task of visuotactile.engine.map_tasks: its result goes back to the driver, which
+    # alone writes the part (a worker on another node cannot write the driver's disk)
+    spec, config, mesh_split, mesh_seed = job
+    return process_mesh(spec, config, mesh_split, mesh_seed)
 
 
 # ----------------------------------------------------------------------------- parts
@@ -361,7 +371,8 @@ def _assemble(out: Path, results: list, specs, mesh_splits, config: BuildConfig)
 
 # ----------------------------------------------------------------------------- build
 def build_dataset(specs, out, config: BuildConfig, workers: Optional[int] = None,
-                  progress: Optional[bool] = None, max_meshes: Optional[int] = None) -> dict:
+                  progress: Optional[bool] = None, max_meshes: Optional[int] = None,
+                  engine: str = "local", address: Optional[str] = None) -> dict:
     """Build a triplet file from a list of :class:`MeshSpec`.
 
     Parameters
@@ -371,12 +382,18 @@ def build_dataset(specs, out, config: BuildConfig, workers: Optional[int] = None
         The HDF5 file to write; ``OUT.parts/`` holds the per-mesh parts while it builds.
     config : BuildConfig
     workers : int, optional
-        Worker processes (default: the CPU count); 1 builds in this process.
+        Worker processes (default: the CPU count); 1 builds in this process.  With
+        ``engine="ray"``, the CPUs of the Ray started here.
     progress : bool, optional
         Show a progress bar (default: when stderr is a terminal).
     max_meshes : int, optional
         Stop after this many meshes have been processed in this call (used to test
         resuming); the file is then not assembled.
+    engine : {"local", "ray"}
+        Where the per-mesh tasks run (:func:`visuotactile.engine.map_tasks`); the file is
+        the same, byte for byte, on either.
+    address : str, optional
+        With ``engine="ray"``: a running Ray cluster to run them on.
 
     Returns
     -------
@@ -397,6 +414,7 @@ def build_dataset(specs, out, config: BuildConfig, workers: Optional[int] = None
                                              if s.kind == "file"})})
     if not specs:
         raise InputError("no meshes to build from")
+    check_engine(engine, workers, address)
     names = [s.name for s in specs]
     # checked before anything is written, so a bad value leaves no unfinished build behind
     mesh_splits = assign_mesh_splits(names, config.holdout_meshes, config.seed)
@@ -417,25 +435,18 @@ def build_dataset(specs, out, config: BuildConfig, workers: Optional[int] = None
     todo = [i for i in range(len(specs)) if _load_part(parts, i) is None]
     if max_meshes is not None:
         todo = todo[:max_meshes]
-    jobs = [(i, specs[i], config, int(mesh_splits[i]), seeds[i]) for i in todo]
-    workers = workers or os.cpu_count() or 1
+    # a file's path made absolute: a Ray worker need not start in this folder
+    jobs = [(_absolute(specs[i]), config, int(mesh_splits[i]), seeds[i]) for i in todo]
     if progress is None:
         progress = sys.stderr.isatty()
     t0 = time.perf_counter()
     bar = tqdm(total=len(specs), initial=len(specs) - len(todo), unit="mesh",
                disable=not progress, desc="dataset")
     n_views = 0
-    if workers <= 1 or len(jobs) <= 1:
-        results = map(_worker, jobs)
-        pool = None
-    else:
-        import multiprocessing as mp
-        # fork is fastest on Linux; spawn where fork is unsafe or unavailable.
-        ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-        pool = ctx.Pool(min(workers, len(jobs)))
-        results = pool.imap_unordered(_worker, jobs)
+    results = map_tasks(_worker, jobs, engine=engine, workers=workers, address=address)
     try:
-        for index, result in results:
+        for j, result in results:
+            index = todo[j]
             _save_part(parts, index, specs[index], result)
             n_views += len(result.get("depth", ()))
             bar.update(1)
@@ -444,9 +455,7 @@ def build_dataset(specs, out, config: BuildConfig, workers: Optional[int] = None
                 log.warning("%s %s", specs[index].name, result["status"])
     finally:
         bar.close()
-        if pool is not None:
-            pool.terminate()
-            pool.join()
+        results.close()   # stops the workers of an interrupted build
     # every part is read once here, and the file assembled from what was read
     kept = [_load_part(parts, i) for i in range(len(specs))]
     remaining = [i for i, r in enumerate(kept) if r is None]
@@ -496,7 +505,9 @@ def run_cli(args) -> int:
                          distance=list(parse_range(args.distance, float, "--distance")))
     config.sensing()  # every value checked before anything is written
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
-    s = build_dataset(specs, args.out, config, workers=args.workers)
+    s = build_dataset(specs, args.out, config, workers=args.workers,
+                      engine=getattr(args, "engine", "local"),
+                      address=getattr(args, "address", None))
     print(f"wrote {args.out}: {s['n_views']} views of {len(specs) - len(s['skipped'])} meshes "
           f"({s['n_rendered']} rendered, {len(s['skipped'])} meshes skipped) "
           f"in {s['wall_s']:.1f} s ({s['n_rendered'] / max(s['wall_s'], 1e-9):.1f} views/s)")

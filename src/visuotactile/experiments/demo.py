@@ -8,6 +8,8 @@
    the paper's Tables I, II and V (time) are printed and written with the meshes and the
    figures (``results.json``, ``results.md``, ``results_jaccard.png``,
    ``results_completions.png``, ``meshes/``).
+4. The first object's view is written as an offline 3D page, the depth cloud and touches,
+   every method's completion and the truth side by side (``completions.html``).
 """
 from __future__ import annotations
 
@@ -68,6 +70,7 @@ def run_demo(out="demo_out", seed: int = 0, n_objects: int = len(DEMO_OBJECTS),
     from ..objects.procedural import procedural_object
     from .evaluate import evaluate_objects, report, simulate_views
     from .figures import observation_figure
+    from .pages import write_pages
 
     out = Path(out)
     (out / "meshes").mkdir(parents=True, exist_ok=True)
@@ -105,6 +108,8 @@ def run_demo(out="demo_out", seed: int = 0, n_objects: int = len(DEMO_OBJECTS),
     result["config"]["wall_s"] = time.perf_counter() - t0
     r = report(result, out / "results.json", title="demo: one view of each procedural object")
     paths.update(r["paths"])
+    # 4. The first object's view in 3D, every method beside the truth, in one offline page.
+    paths["page"] = write_pages(result, out / "completions.html")[0]
     print(r["markdown"])
     print(f"demo finished in {time.perf_counter() - t0:.0f} s; wrote {out}/: "
           + ", ".join(sorted(Path(p).name for p in paths.values())) + ", meshes/")

@@ -20,6 +20,7 @@ from typing import Optional
 
 import numpy as np
 
+from ..engine import check_engine, map_tasks
 from ..errors import InputError
 from ..io import check_outputs, write_json_atomic, write_text_atomic
 from ..simulation import (PROTOCOLS, ObjectScene, SimulatedView, protocol_sensing,
@@ -74,7 +75,8 @@ def evaluate_objects(objects, views: int = 3, seed: int = 0, methods=ALL_METHODS
                      progress: Optional[bool] = None, keep_completions: bool = False,
                      method_options: Optional[dict] = None, done=None, on_case=None,
                      protocol: Optional[str] = None, moves=None,
-                     contact_error: float = 0.003) -> dict:
+                     contact_error: float = 0.003, engine: str = "local",
+                     workers: Optional[int] = None, address: Optional[str] = None) -> dict:
     """Complete simulated views of objects with every method and score them.
 
     Parameters
@@ -108,7 +110,11 @@ def evaluate_objects(objects, views: int = 3, seed: int = 0, methods=ALL_METHODS
         ``(mesh, view, method, moves) -> case`` already computed (an interrupted run's, see
         :mod:`visuotactile.resume`); they are reused, not recomputed (nor kept for the figures).
     on_case : callable, optional
-        Called with the list of cases after every view, e.g. to save them for resuming.
+        Called with the list of cases after every view (after every object where the
+        objects run in other processes), e.g. to save them for resuming.
+    engine, workers, address
+        Where the objects run, one task each (:func:`visuotactile.engine.map_tasks`; default
+        here, one after another); the cases are the same on every engine.
 
     Returns
     -------
@@ -118,7 +124,7 @@ def evaluate_objects(objects, views: int = 3, seed: int = 0, methods=ALL_METHODS
     """
     from tqdm import tqdm
 
-    from ..completion import METHODS, complete
+    from ..completion import METHODS
 
     methods = list(methods)
     unknown = [m for m in methods if m not in METHODS]
@@ -149,34 +155,30 @@ def evaluate_objects(objects, views: int = 3, seed: int = 0, methods=ALL_METHODS
     levels = curve if curve is not None else [None]
     if progress is None:
         progress = sys.stderr.isatty()
-    cases, kept_views, kept = [], [], {}
+    check_engine(engine, workers, address)
+    # one task per object; the cases come back in object order whatever engine ran them
+    finished, per_object = [], [None] * len(objects)
+    in_process = engine == "local" and (workers or 1) <= 1
+    tasks = [dict(oi=oi, name=name, mesh=mesh, views=views, seed=seed, sensing=sensing,
+                  levels=levels, methods=methods, method_options=method_options,
+                  done={k: c for k, c in done.items() if k[0] == name},
+                  split=_split_of(name, split_lookup), keep=keep_completions,
+                  # here, the resume file is saved after every view; elsewhere per object
+                  on_view=(lambda cs: on_case(finished + cs))
+                  if in_process and on_case is not None else None)
+             for oi, (name, mesh) in enumerate(objects)]
     bar = tqdm(total=len(objects), unit="mesh", disable=not progress, desc="evaluate")
-    for oi, (name, mesh) in enumerate(objects):
-        for full in simulate_views(name, mesh, views, seed=[seed, oi], sensing=sensing):
-            for k in levels:
-                view = full if k is None else with_moves(full, k)
-                if keep_completions and k == levels[-1]:
-                    kept_views.append(view)
-                obs = view.observation
-                for method in methods:
-                    key = (name, view.view, method, k)
-                    if key in done:
-                        cases.append(done[key])
-                        continue
-                    touches = None if method == "depth-cnn" else obs.tactile
-                    c = complete(obs.depth, touches, method=method,
-                                 **method_options.get(method, {}))
-                    row = {"mesh": name, "view": view.view, "method": method,
-                           "split": _split_of(name, split_lookup)}
-                    if k is not None:
-                        row["moves"] = k
-                    row.update(score_completion(c, view, seed=seed))
-                    cases.append(row)
-                    if keep_completions and k == levels[-1]:
-                        kept[key[:3]] = c
-            if on_case is not None:
-                on_case(cases)
+    # locally one process unless told otherwise; Ray started here takes every CPU by default
+    n_workers = workers or (None if engine == "ray" else 1)
+    for oi, result in map_tasks(_object_task, tasks, engine, n_workers, address):
+        per_object[oi] = result
+        finished.extend(result[0])
+        if on_case is not None and not in_process:
+            on_case(list(finished))
         bar.update(1)
+    cases = [c for r in per_object for c in r[0]]
+    kept_views = [v for r in per_object for v in r[1]]
+    kept = {k: c for r in per_object for k, c in r[2].items()}
     bar.close()
     config = {"views": views, "seed": seed, "methods": methods, "noise": noise,
               "touch": touch, "n_objects": len(objects)}
@@ -198,6 +200,46 @@ def evaluate_objects(objects, views: int = 3, seed: int = 0, methods=ALL_METHODS
     if keep_completions:
         result["views"], result["completions"] = kept_views, kept
     return result
+
+
+def _object_task(task: dict) -> tuple:
+    return _evaluate_object(**task)
+
+
+def _evaluate_object(oi, name, mesh, views, seed, sensing, levels, methods, method_options,
+                     done, split, keep, on_view=None) -> tuple:
+    """Every view, touch level and method of one object: ``(cases, views, completions)``.
+
+    One task of :func:`evaluate_objects` (see there for the arguments); ``on_view`` is
+    called with the object's cases after each view.
+    """
+    from ..completion import complete
+
+    cases, kept_views, kept = [], [], {}
+    for full in simulate_views(name, mesh, views, seed=[seed, oi], sensing=sensing):
+        for k in levels:
+            view = full if k is None else with_moves(full, k)
+            if keep and k == levels[-1]:
+                kept_views.append(view)
+            obs = view.observation
+            for method in methods:
+                key = (name, view.view, method, k)
+                if key in done:
+                    cases.append(done[key])
+                    continue
+                touches = None if method == "depth-cnn" else obs.tactile
+                c = complete(obs.depth, touches, method=method,
+                             **method_options.get(method, {}))
+                row = {"mesh": name, "view": view.view, "method": method, "split": split}
+                if k is not None:
+                    row["moves"] = k
+                row.update(score_completion(c, view, seed=seed))
+                cases.append(row)
+                if keep and k == levels[-1]:
+                    kept[key[:3]] = c
+        if on_view is not None:
+            on_view(cases)
+    return cases, kept_views, kept
 
 
 def _mean(values):
@@ -315,6 +357,9 @@ def run_cli(args) -> int:
     if args.views < 1:
         raise InputError(f"--views must be at least 1; got {args.views}")
     check_outputs(report_paths(args.out), {"--meshes": args.meshes})
+    engine, workers, address = (getattr(args, "engine", "local"), getattr(args, "workers", None),
+                                getattr(args, "address", None))
+    check_engine(engine, workers, address)
     protocol = getattr(args, "protocol", None)
     noise, touch = PROTOCOLS[protocol] if protocol else (args.noise, args.touch)
     moves = parse_moves(getattr(args, "moves", None))
@@ -337,6 +382,11 @@ def run_cli(args) -> int:
         objects = [(n, m) for n, m in objects if _split_of(n, lookup) == split]
         if not objects:
             raise InputError(f"no mesh of {args.meshes} is in the shipped cnn's {split} split")
+    html = getattr(args, "html", None)
+    if html is not None:  # the pages are named after the meshes
+        from .pages import page_paths
+        check_outputs({**report_paths(args.out), **page_paths(html, [n for n, _ in objects])},
+                      {"--meshes": args.meshes})
     # resume: cases of an interrupted run with the same configuration are reused
     config = {"views": args.views, "seed": args.seed, "methods": methods, "noise": noise,
               "touch": touch, "meshes": str(args.meshes)}
@@ -354,7 +404,8 @@ def run_cli(args) -> int:
                               contact_error=contact_error,
                               split_lookup=lookup, keep_completions=True,
                               method_options=method_options,
-                              done=load_done(args.out, config), on_case=save)
+                              done=load_done(args.out, config), on_case=save,
+                              engine=engine, workers=workers, address=address)
     if not result["cases"]:
         save.finish()
         raise InputError(f"no view of the {len(objects)} meshes in {args.meshes} passed the "
@@ -367,6 +418,9 @@ def run_cli(args) -> int:
     result["provenance"] = provenance(getattr(args, "command_line", None), methods,
                                       config.get("models"))
     r = report(result, args.out)
+    if html is not None:
+        from .pages import write_pages
+        r["paths"].update({f"page {i}": p for i, p in enumerate(write_pages(result, html))})
     save.finish()
     print(r["markdown"])
     print("wrote " + ", ".join(str(p) for p in r["paths"].values()))

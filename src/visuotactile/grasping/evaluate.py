@@ -19,6 +19,7 @@ from typing import Optional
 import numpy as np
 import trimesh
 
+from ..engine import check_engine, map_tasks
 from ..errors import InputError
 from ..hand.collision import ObjectCollider
 from .execution import execute_grasp
@@ -169,7 +170,8 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
                     lift: bool = True, cache_dir=None, split_lookup=None,
                     progress: Optional[bool] = None, done=None, on_case=None,
                     protocol: str = "clean", moves: int = 6,
-                    contact_error: float = 0.003) -> dict:
+                    contact_error: float = 0.003, engine: str = "local",
+                    workers: Optional[int] = None, address: Optional[str] = None) -> dict:
     """Plan on every method's completion of simulated views and execute on the truth.
 
     Parameters
@@ -196,7 +198,8 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
     done : dict, optional
         ``(mesh, view, method) -> case`` already computed (a resumed run); reused as is.
     on_case : callable, optional
-        Called with the list of cases after each view, e.g. to save progress.
+        Called with the list of cases after each view (after each object where the
+        objects run in other processes), e.g. to save progress.
     protocol : {"clean", "noisy", "hand", "live"}
         How the views are sensed (:data:`visuotactile.simulation.PROTOCOLS`); ``live`` is
         Table V's live column: Kinect noise and guarded-move touches.
@@ -204,6 +207,9 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
         Guarded moves per view with the hand protocols.
     contact_error : float
         The hand's contact-localisation error, metres.
+    engine, workers, address
+        Where the objects run, one task each (:func:`visuotactile.engine.map_tasks`; default
+        here, one after another); the cases are the same on every engine.
 
     Returns
     -------
@@ -213,8 +219,8 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
     """
     from tqdm import tqdm
 
-    from ..completion import METHODS, complete
-    from ..simulation import ObjectScene, protocol_sensing, simulate_views
+    from ..completion import METHODS
+    from ..simulation import protocol_sensing
 
     methods = list(methods)
     unknown = [m for m in methods if m not in METHODS]
@@ -230,39 +236,29 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
     sensing = protocol_sensing(protocol, moves=moves, contact_error=contact_error)
     if progress is None:
         progress = sys.stderr.isatty()
-    cases = []
+    check_engine(engine, workers, address)
+    # one task per object; the cases come back in object order whatever engine ran them
+    finished, per_object = [], [None] * len(objects)
+    in_process = engine == "local" and (workers or 1) <= 1
+    tasks = [dict(oi=oi, name=name, mesh=mesh, views=views, seed=seed, sensing=sensing,
+                  methods=methods, n_execute=n_execute, n_directions=n_directions,
+                  lift=lift, cache_dir=cache_dir,
+                  split=split_lookup.get(name, "unseen_mesh"),
+                  done={k: c for k, c in done.items() if k[0] == name},
+                  # here, the resume file is saved after every view; elsewhere per object
+                  on_view=(lambda cs: on_case(finished + cs))
+                  if in_process and on_case is not None else None)
+             for oi, (name, mesh) in enumerate(objects)]
     bar = tqdm(total=len(objects), unit="mesh", disable=not progress, desc="grasp evaluate")
-    for oi, (name, mesh) in enumerate(objects):
-        pieces = None
-        if lift:
-            from .lift import convex_pieces
-            pieces = convex_pieces(mesh, cache_dir=cache_dir)
-        scene = ObjectScene(name, mesh)
-        for view in simulate_views(name, mesh, views, seed=[seed, oi], sensing=sensing,
-                                   scene=scene):
-            keys = [(name, view.view, m, None) for m in methods]
-            if all(k in done for k in keys):
-                cases.extend(done[k] for k in keys)
-                continue
-            truth = ObjectCollider(view.truth_mesh)
-            posed = None if pieces is None else _posed(pieces, view.observation.object_to_camera)
-            obs = view.observation
-            for method, key in zip(methods, keys):
-                if key in done:
-                    cases.append(done[key])
-                    continue
-                touches = None if method == "depth-cnn" else obs.tactile
-                t0 = time.perf_counter()
-                c = complete(obs.depth, touches, method=method)
-                elapsed = time.perf_counter() - t0
-                row = {"mesh": name, "view": view.view, "method": method,
-                       "split": split_lookup.get(name, "unseen_mesh"),
-                       "time_s": float(c.timings.get("total", elapsed))}
-                row.update(grasp_case(c.mesh, truth, n_execute, n_directions, posed))
-                cases.append(row)
-            if on_case is not None:
-                on_case(cases)
+    # locally one process unless told otherwise; Ray started here takes every CPU by default
+    n_workers = workers or (None if engine == "ray" else 1)
+    for oi, object_cases in map_tasks(_object_task, tasks, engine, n_workers, address):
+        per_object[oi] = object_cases
+        finished.extend(object_cases)
+        if on_case is not None and not in_process:
+            on_case(list(finished))
         bar.update(1)
+    cases = [c for r in per_object for c in r]
     bar.close()
     config = {"views": views, "seed": seed, "methods": methods, "n_execute": n_execute,
               "n_directions": n_directions, "lift": lift, "n_objects": len(objects),
@@ -270,6 +266,49 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
     if sensing.touch_model == "hand":
         config.update(moves=moves, contact_error=contact_error)
     return {"config": config, "methods": summarize_grasps(cases, methods), "cases": cases}
+
+
+def _object_task(task: dict) -> list:
+    return _grasp_object(**task)
+
+
+def _grasp_object(oi, name, mesh, views, seed, sensing, methods, n_execute, n_directions,
+                  lift, cache_dir, split, done, on_view=None) -> list:
+    """The cases of every view and method of one object (a task of :func:`evaluate_grasps`,
+    whose arguments these are); ``on_view`` is called with them after each view."""
+    from ..completion import complete
+    from ..simulation import ObjectScene, simulate_views
+
+    cases = []
+    pieces = None
+    if lift:
+        from .lift import convex_pieces
+        pieces = convex_pieces(mesh, cache_dir=cache_dir)
+    scene = ObjectScene(name, mesh)
+    for view in simulate_views(name, mesh, views, seed=[seed, oi], sensing=sensing,
+                               scene=scene):
+        keys = [(name, view.view, m, None) for m in methods]
+        if all(k in done for k in keys):
+            cases.extend(done[k] for k in keys)
+            continue
+        truth = ObjectCollider(view.truth_mesh)
+        posed = None if pieces is None else _posed(pieces, view.observation.object_to_camera)
+        obs = view.observation
+        for method, key in zip(methods, keys):
+            if key in done:
+                cases.append(done[key])
+                continue
+            touches = None if method == "depth-cnn" else obs.tactile
+            t0 = time.perf_counter()
+            c = complete(obs.depth, touches, method=method)
+            elapsed = time.perf_counter() - t0
+            row = {"mesh": name, "view": view.view, "method": method, "split": split,
+                   "time_s": float(c.timings.get("total", elapsed))}
+            row.update(grasp_case(c.mesh, truth, n_execute, n_directions, posed))
+            cases.append(row)
+        if on_view is not None:
+            on_view(cases)
+    return cases
 
 
 def run_cli(args) -> int:
@@ -287,6 +326,9 @@ def run_cli(args) -> int:
     check_outputs({"--out": out, "its table": out.with_suffix(".md"),
                    "its resume file": out.with_name(f".{out.name}.partial")},
                   {"--meshes": args.meshes})
+    engine, workers, address = (getattr(args, "engine", "local"), getattr(args, "workers", None),
+                                getattr(args, "address", None))
+    check_engine(engine, workers, address)
     n_execute = getattr(args, "grasps", N_EXECUTE)
     n_directions = getattr(args, "directions", N_DIRECTIONS)
     lift = not getattr(args, "no_lift", False)
@@ -306,7 +348,8 @@ def run_cli(args) -> int:
     result = evaluate_grasps(objects, views=args.views, seed=args.seed, methods=methods,
                              n_execute=n_execute, n_directions=n_directions, lift=lift,
                              split_lookup=model_split_lookup(), done=done, on_case=save,
-                             protocol=protocol, moves=moves)
+                             protocol=protocol, moves=moves, engine=engine,
+                             workers=workers, address=address)
     if not result["cases"]:
         save.finish()
         raise InputError(f"no view of the {len(objects)} meshes in {args.meshes} passed the "

@@ -29,6 +29,7 @@ from .. import __version__
 from ..errors import InputError
 from ..grid import ANCHOR, FILL_FRACTION, GRID_DIM
 from .base import CompletionNet
+from .device import resolve_device
 from .registry import ARCHITECTURES, rebuild_model
 
 __all__ = ["model_split_lookup", "FORMAT", "FORMAT_VERSION", "GRID_CONVENTION", "WEIGHTS_DIR", "SHIPPED",
@@ -195,7 +196,7 @@ def shipped_weights(name: str) -> Path:
     return WEIGHTS_DIR / SHIPPED[name][1]
 
 
-def load_model(name_or_path, device="cpu") -> CompletionNet:
+def load_model(name_or_path, device="auto") -> CompletionNet:
     """A trained network, by shipped name or by path.
 
     Parameters
@@ -203,7 +204,9 @@ def load_model(name_or_path, device="cpu") -> CompletionNet:
     name_or_path : str or Path
         ``"cnn"`` (depth + touch) or ``"depth-cnn"`` (depth alone) for the shipped weights,
         else the path of a checkpoint written by ``visuotactile train``.
-    device : str or torch.device
+    device : {"auto", "cpu", "cuda"}, str or torch.device
+        Where the network runs (:func:`.device.resolve_device`): ``"auto"`` (the default) a
+        CUDA GPU if torch sees one, else the CPU; ``"cuda"`` without one is refused.
 
     Returns
     -------
@@ -215,8 +218,10 @@ def load_model(name_or_path, device="cpu") -> CompletionNet:
     ------
     InputError
         If the file is missing (for a shipped name, the message gives the command that
-        trains it) or does not fit (see :func:`model_from_checkpoint`).
+        trains it), does not fit (see :func:`model_from_checkpoint`), or ``device`` cannot
+        be had.
     """
+    dev = resolve_device(device)
     if str(name_or_path) in SHIPPED:
         path = shipped_weights(str(name_or_path))
         if not path.is_file():
@@ -226,7 +231,7 @@ def load_model(name_or_path, device="cpu") -> CompletionNet:
                              f"--inputs {mode} --out {path}'")
     else:
         path = Path(name_or_path)
-    return model_from_checkpoint(load_checkpoint(path), device=device, source=str(path))
+    return model_from_checkpoint(load_checkpoint(path), device=dev, source=str(path))
 
 
 def model_split_lookup() -> dict:

@@ -74,7 +74,7 @@ class Ensemble:
                        axis=0).astype(np.float32, copy=False)
 
 
-def load_ensemble(models, device="cpu") -> Ensemble:
+def load_ensemble(models, device="auto") -> Ensemble:
     """An :class:`Ensemble` of shipped names or checkpoint paths
     (:func:`visuotactile.models.load_model` each)."""
     from .checkpoint import load_model
