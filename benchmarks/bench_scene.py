@@ -3,7 +3,7 @@
 Usage::
 
     python benchmarks/bench_scene.py [--meshes ../shared/ycb] [--split holdout_mesh]
-                                     [--scenes 3] [--method cnn]
+                                     [--scenes 3] [--method cnn] [--noise none|kinect]
 
 For every mesh (by default the 12 YCB meshes the shipped ``cnn`` never saw) it makes
 ``--scenes`` table-top scenes (:func:`visuotactile.tabletop.table_scene`: the object in a
@@ -38,6 +38,7 @@ from visuotactile.metrics import mesh_jaccard
 from visuotactile.models.checkpoint import model_split_lookup
 from visuotactile.objects.folder import load_mesh_folder
 from visuotactile.segmentation import segment_scene
+from visuotactile.sensing.noise import KinectNoise
 from visuotactile.tabletop import table_scene
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -49,7 +50,10 @@ def main(argv=None) -> dict:
     p.add_argument("--split", default="holdout_mesh")
     p.add_argument("--scenes", type=int, default=3)
     p.add_argument("--method", default="cnn")
+    p.add_argument("--noise", choices=("none", "kinect"), default="none",
+                   help="render the scenes with the Kinect noise model")
     args = p.parse_args(argv)
+    noise = KinectNoise() if args.noise == "kinect" else None
     lookup = model_split_lookup()
     objects = [(n, m) for n, m in load_mesh_folder(args.meshes, skip_invalid=True)
                if args.split == "all" or lookup.get(n, "unseen_mesh") == args.split]
@@ -57,7 +61,7 @@ def main(argv=None) -> dict:
     for oi, (name, mesh) in enumerate(objects):
         for k in range(args.scenes):
             try:
-                s = table_scene(mesh, seed=[oi, k], name=name)
+                s = table_scene(mesh, seed=[oi, k], name=name, noise=noise)
             except InputError as exc:          # an object too small to see from there
                 print(f"  {name} scene {k}: {exc}")
                 continue
@@ -97,7 +101,7 @@ def main(argv=None) -> dict:
               "segment_ms_median": 1000 * statistics.median(seg_s) if seg_s else None,
               "back_projection_ms_median": 1000 * statistics.median(cloud_s) if cloud_s else None,
               "rows": rows}
-    print(f"{len(rows)} scenes of {len(objects)} meshes: the right object in "
+    print(f"{len(rows)} scenes of {len(objects)} meshes ({args.noise} depth): the right object in "
           f"{100 * result['picked_rate']:.0f} % (target >= 95 %)")
     if picked:
         print(f"mesh Jaccard 80^3 ({args.method}), on the scenes where it was picked: scene path "

@@ -12,7 +12,7 @@ The plane is fitted as a function ``a u + b v + c`` of the two coordinates it is
 aligned with (a table seen from above is never parallel to the optical axis), on a random
 subset of the points and refined by least squares on its inliers; every point within four
 times the inliers' spread of it (between :data:`MIN_HEIGHT` and :data:`PLANE_THRESHOLD`) is
-the table.  What lies above the table (on the camera's side) is clustered on a 4 mm grid
+the table.  What lies above the table (on the camera's side) is clustered on a 5 mm grid
 (connected components of the cells within :data:`CLUSTER_GAP`, scipy's k-d tree and sparse
 graphs) and each point takes its grid cell's label.  Clusters standing over one another's
 footprint on the table are one object (its own occlusions split it).  The object is the
@@ -38,7 +38,7 @@ CLUSTER_GAP = 0.015
 #: fewest points of a cluster that can be an object
 MIN_CLUSTER_POINTS = 50
 #: the grid the clustering runs on, metres
-_CELL = 0.004
+_CELL = 0.005
 #: points the plane is fitted on at most
 _FIT_SAMPLES = 4000
 
@@ -296,12 +296,14 @@ def segment_scene(points, pixels=None, image_shape: Optional[tuple] = None,
         raise InputError(f"no cluster of at least {min_points} points stands on the table")
     remap = np.full(len(counts), -1)
     remap[big] = np.arange(len(big))
-    labels[above_idx] = remap[point_labels]
+    # the labels of the points above the table (the work below stays on these few)
+    above_labels = remap[point_labels]
     if len(big) > 1:
-        held = labels >= 0
-        joined = _merge_stacked(pts[held], labels[held], len(big), plane)
-        labels[held] = joined[labels[held]]
+        held = above_labels >= 0
+        joined = _merge_stacked(pts[above_idx[held]], above_labels[held], len(big), plane)
+        above_labels[held] = joined[above_labels[held]]
         big = np.arange(int(joined.max()) + 1)
+    labels[above_idx] = above_labels
     warnings = []
     have_pixels = pixels is not None and image_shape is not None
     if have_pixels:
@@ -327,26 +329,31 @@ def segment_scene(points, pixels=None, image_shape: Optional[tuple] = None,
         # the cluster nearest the optical axis (the image centre)
         kept = pts[above_idx]
         off_axis = np.hypot(kept[:, 0], kept[:, 1]) / np.linalg.norm(kept, axis=1)
-        held_labels = labels[above_idx]
-        scores = [np.median(off_axis[held_labels == k]) for k in range(len(big))]
+        scores = [np.median(off_axis[above_labels == k]) for k in range(len(big))]
         chosen = int(np.argmin(scores))
-    mask = labels == chosen
+    members = above_idx[above_labels == chosen]
+    mask = np.zeros(len(pts), dtype=bool)
+    mask[members] = True
     # the object's lowest millimetres lie within the table's band: give the cluster back the
     # band points that touch it (a noisy camera's band is wide)
-    band = np.flatnonzero(finite & (height <= band_top) & (height > MIN_HEIGHT))
+    # (one comparison finds the band: |height - middle| < half-width; NaN heights fail it)
+    band = np.flatnonzero(np.abs(height - 0.5 * (band_top + MIN_HEIGHT))
+                          < 0.5 * (band_top - MIN_HEIGHT))
     if len(band):
         # only band points beside the object can touch it
-        lo, hi = pts[mask].min(axis=0) - _CELL, pts[mask].max(axis=0) + _CELL
+        lo, hi = pts[members].min(axis=0) - _CELL, pts[members].max(axis=0) + _CELL
         band = band[np.all((pts[band] >= lo) & (pts[band] <= hi), axis=1)]
     if len(band):
         from scipy.spatial import cKDTree
 
-        d, _ = cKDTree(pts[mask]).query(pts[band], distance_upper_bound=_CELL)
-        mask[band[np.isfinite(d)]] = True
-        labels[band[np.isfinite(d)]] = chosen
+        d, _ = cKDTree(pts[members]).query(pts[band], distance_upper_bound=_CELL)
+        touching = band[np.isfinite(d)]
+        mask[touching] = True
+        labels[touching] = chosen
+        members = np.concatenate([members, touching])
     if have_pixels:
         h, w = image_shape
-        rows, cols = px[mask, 0], px[mask, 1]
+        rows, cols = px[members, 0], px[members, 1]
         if rows.min() <= 0 or cols.min() <= 0 or rows.max() >= h - 1 or cols.max() >= w - 1:
             raise InputError("the chosen object is cut by the image border; move the camera "
                              "so that the whole object is in view")

@@ -249,18 +249,12 @@ def _distributed_env() -> tuple[int, int, int]:
 
 
 def _pick_device(device, local_rank: int) -> torch.device:
-    if device is None:
-        device = "cuda" if torch.cuda.is_available() else "cpu"
-    try:
-        dev = torch.device(device)
-    except RuntimeError:
-        raise InputError(f"unknown torch device {device!r}; expected e.g. cpu, cuda, "
-                         "cuda:1") from None
+    from .models.device import resolve_device
+
+    dev = resolve_device(device)
     if dev.type == "cuda":
-        if not torch.cuda.is_available():
-            raise InputError(f"device {device!r} asked for, but no CUDA device is available; "
-                             "use --device cpu")
         if dev.index is None:
+            # one GPU a process under torchrun: the local rank picks it
             dev = torch.device("cuda", local_rank % torch.cuda.device_count())
         torch.cuda.set_device(dev)
     return dev

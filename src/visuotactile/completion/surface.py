@@ -20,7 +20,10 @@ Three extractors, selected by name through :func:`extract_surface`:
     and leaves the unseen back to the network. Small detached blobs holding no observed
     point or touch are dropped, and the mesh is Taubin-smoothed (Taubin 1995, "A signal
     processing approach to fair surface design"), which removes the marching-cubes terraces
-    without shrinking the shape the way plain Laplacian smoothing does.
+    without shrinking the shape the way plain Laplacian smoothing does. A noisy camera's
+    silhouette, which loses the object's outline, is widened first (:mod:`.noise`); in a
+    scene, nothing hidden behind another object is carved and nothing below the table
+    survives (:func:`.carving.occluder_depth`, :func:`.carving.support_bounds`).
 
 Every mesh is closed: the sampled volume is padded with empty samples before marching cubes.
 """
@@ -37,6 +40,7 @@ from ..errors import InputError
 from ..grid import VoxelGrid
 from .base import Stopwatch
 from .carving import depth_image, observation_bounds, occluder_depth, support_bounds, touch_bounds
+from .noise import silhouette_margin as noisy_margin
 
 __all__ = ["SURFACES", "register_surface", "check_probabilities", "extract_surface", "marching_cubes", "sample_implicit", "upsample_linear",
            "erode_thick", "umbrella_operator", "marching_cubes_surface",
@@ -299,7 +303,7 @@ def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
                    level: float = 0.5, upsample: int = 2, order: int = 1, erode: float = 0.5,
                    slab: float = 0.5, touch_radius: float = 0.5, silhouette: bool = True,
                    min_component: float = 0.1, smooth_iterations: int = 5,
-                   occluders=None, support_plane=None, silhouette_margin: float = 0.0,
+                   occluders=None, support_plane=None, silhouette_margin="auto",
                    stopwatch=None) -> trimesh.Trimesh:
     """Our extractor: the network's field, bounded by the depth view and the touches.
 
@@ -341,6 +345,10 @@ def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
     support_plane : (4,) float, optional
         The plane the object stands on, ``n . p + d = 0`` with ``n`` towards the camera
         (:func:`visuotactile.segmentation.segment_scene`): the field is carved below it.
+    silhouette_margin : float or "auto"
+        Pixels by which the silhouette is widened before it carves. ``"auto"``: 0 for a
+        clean camera's cloud, :data:`.noise.NOISY_MARGIN` for a noisy one (whose outline
+        pixels go missing; :func:`.noise.silhouette_margin`).
     stopwatch : Stopwatch, optional
         Receives the time of each stage.
 
@@ -388,6 +396,12 @@ def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
         width = h
         if depth is not None and len(depth):
             image = depth_image(depth)
+            margin = silhouette_margin
+            if isinstance(margin, str):
+                if margin != "auto":
+                    raise InputError(f"silhouette_margin must be a number of pixels or 'auto'; "
+                                     f"got {margin!r}")
+                margin = noisy_margin(depth)
             hidden = None
             if occluders is not None and len(np.asarray(occluders).reshape(-1, 3)):
                 hidden = occluder_depth(occluders, image,
@@ -405,7 +419,7 @@ def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
             cand = np.nonzero(near | (field > CARVE_FLOOR))
             pts = origin + np.stack(cand, axis=1) * h
             lower, upper = observation_bounds(pts, image, width, slab * grid.voxel_size, silhouette,
-                                              occluders=hidden, margin=silhouette_margin)
+                                              occluders=hidden, margin=margin)
             if support_plane is not None:
                 upper = np.minimum(upper, support_bounds(pts, support_plane, width))
             field[cand] = np.minimum(np.maximum(field[cand], lower), upper)
