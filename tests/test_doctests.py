@@ -7,7 +7,8 @@ import pytest
 MODULES = ["visuotactile.simulation", "visuotactile.depth_image", "visuotactile.io",
            "visuotactile.completion", "visuotactile.completion.base",
            "visuotactile.sensing.guarded_touch", "visuotactile.rosbag",
-           "visuotactile.models.device", "visuotactile.completion.noise"]
+           "visuotactile.models.device", "visuotactile.completion.noise",
+           "visuotactile.grasping.statistics"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -296,6 +296,10 @@ def _add_grasp(sub) -> None:
     g.add_argument("--out", required=True, help="GRASPS.json")
     g.add_argument("--grasps", type=int, default=5,
                    help="best-ranked grasps executed per completion (default 5)")
+    g.add_argument("--lifts", type=int, default=3,
+                   help="best-ranked executed grasps lifted per completion, at most --grasps; "
+                        "lift success gets a Wilson 95%% interval and a paired McNemar test "
+                        "against cnn (default 3)")
     g.add_argument("--directions", type=int, default=24,
                    help="approach directions sampled per completion, times 4 spreads and 2 rolls "
                         "(default 24)")

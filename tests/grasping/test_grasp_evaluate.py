@@ -6,10 +6,13 @@ import pytest
 import trimesh
 
 from visuotactile.cli import main
-from visuotactile.grasping.evaluate import evaluate_grasps, grasp_markdown
+from visuotactile.errors import InputError
+from visuotactile.grasping.evaluate import (evaluate_grasps, grasp_case, grasp_markdown,
+                                            lifts_per_object, paired_lifts, summarize_grasps)
+from visuotactile.grasping.statistics import wilson_interval
 
 SUMMARY_KEYS = {"n_grasps", "pose_error_mm", "joint_error_deg", "lift_success", "epsilon_mean",
-                "time_s_median"}
+                "time_s_median", "lifts", "lift_successes", "lift_ci95", "lift_success_best"}
 
 
 def objects():
@@ -21,33 +24,115 @@ def objects():
 @pytest.fixture(scope="module")
 def result(tmp_path_factory):
     pytest.importorskip("mujoco")
-    return evaluate_grasps(objects(), views=1, seed=0, methods=["convex-hull"], n_execute=2,
-                           n_directions=3, cache_dir=tmp_path_factory.mktemp("coacd"))
+    # 3 grasps executed, the best 2 lifted: the third is executed and never lifted
+    return evaluate_grasps(objects(), views=1, seed=0, methods=["partial", "convex-hull"],
+                           n_execute=3, n_lifts=2, n_directions=3,
+                           cache_dir=tmp_path_factory.mktemp("coacd"))
 
 
 def test_cases_and_summary(result):
-    assert len(result["cases"]) == 2
+    assert len(result["cases"]) == 4
+    assert result["config"]["n_lifts"] == 2
     for case in result["cases"]:
-        assert case["method"] == "convex-hull" and case["n_grasps"] == 2
-        assert len(case["grasps"]) == 2
+        assert case["n_grasps"] == 3 and len(case["grasps"]) == 3
         assert np.isfinite(case["pose_error_mm"]) and case["pose_error_mm"] >= 0
         assert isinstance(case["lift_success"], bool)
+        # the best two grasps are lifted, each with its own verdict; the best is the old one
+        assert [g["lift_success"] for g in case["grasps"][:2]] == case["lifts"]
+        assert "lift_success" not in case["grasps"][2]
+        assert case["lift_success"] == case["lifts"][0]
+        assert case["lift_slip_mm"] == case["grasps"][0]["lift_slip_mm"]
         # the verdict follows the measured slip of the object in the hand (lift.py)
         assert np.isfinite(case["lift_slip_mm"]) and case["lift_slip_mm"] >= 0
         assert case["time_s"] > 0
         ranks = [g["energy"] for g in case["grasps"]]
         assert ranks == sorted(ranks)
+    for method in ("partial", "convex-hull"):
+        rows = [c for c in result["cases"] if c["method"] == method]
+        summary = result["methods"][method]
+        assert SUMMARY_KEYS <= set(summary)
+        assert summary["n_grasps"] == 6
+        lifts = [t for c in rows for t in c["lifts"]]
+        assert summary["lifts"] == 4 and summary["lift_successes"] == sum(lifts)
+        assert summary["lift_success"] == pytest.approx(np.mean(lifts))
+        assert summary["lift_success_best"] == pytest.approx(np.mean([c["lift_success"]
+                                                                      for c in rows]))
+        assert summary["lift_ci95"] == pytest.approx(wilson_interval(sum(lifts), 4))
+        errors = [g["pose_error_mm"] for c in rows for g in c["grasps"]]
+        assert summary["pose_error_mm"] == pytest.approx(np.mean(errors))
+        per_object = [r for r in result["lifts_per_object"] if r["method"] == method]
+        assert [(r["object"], r["lifts"]) for r in per_object] == [("box", 2), ("can", 2)]
+        assert [r["successes"] for r in per_object] == [sum(c["lifts"]) for c in rows]
+    # without cnn, every method is compared with the first on the same 4 trials
+    (paired,) = result["paired"]
+    assert (paired["method"], paired["baseline"], paired["trials"]) == ("convex-hull",
+                                                                        "partial", 4)
+    hull = [t for c in result["cases"] if c["method"] == "convex-hull" for t in c["lifts"]]
+    part = [t for c in result["cases"] if c["method"] == "partial" for t in c["lifts"]]
+    assert paired["only_method"] == sum(h and not p for h, p in zip(hull, part))
+    assert paired["only_baseline"] == sum(p and not h for h, p in zip(hull, part))
     summary = result["methods"]["convex-hull"]
-    assert SUMMARY_KEYS <= set(summary)
-    assert summary["n_grasps"] == 4
-    lifts = [c["lift_success"] for c in result["cases"]]
-    assert summary["lift_success"] == pytest.approx(np.mean(lifts))
-    errors = [g["pose_error_mm"] for c in result["cases"] for g in c["grasps"]]
-    assert summary["pose_error_mm"] == pytest.approx(np.mean(errors))
     # the hull of a convex object's view is close to it: the hand ends near its plan
     assert summary["pose_error_mm"] < 40
-    md = grasp_markdown(result["methods"])
-    assert "| convex-hull | 4 |" in md and "Table III" in md
+    md = grasp_markdown(result["methods"], "", result["lifts_per_object"], result["paired"])
+    assert "| convex-hull | 6 |" in md and "Table III" in md
+    lo, hi = summary["lift_ci95"]
+    assert f"({summary['lift_successes']}/4, {100 * lo:.1f}-{100 * hi:.1f})" in md
+    assert "| object | partial | convex-hull |" in md and "| convex-hull | partial | 4 |" in md
+
+
+def test_one_lift_is_the_best_grasp_of_several():
+    # --lifts 1 is the old single lift: the best grasp's verdict and slip are the same
+    # whether or not the next grasps are lifted too
+    pytest.importorskip("mujoco")
+    from visuotactile.hand.collision import ObjectCollider
+
+    box = objects()[0][1]      # convex: one convex piece is its own decomposition
+    one, three = (grasp_case(box, ObjectCollider(box), n_execute=3, n_directions=2,
+                             pieces=[box], n_lifts=k) for k in (1, 3))
+    assert len(one["lifts"]) == 1 and len(three["lifts"]) == 3
+    assert one["lifts"][0] == three["lifts"][0] == one["lift_success"]
+    assert one["lift_slip_mm"] == three["lift_slip_mm"]
+    assert [g["pose_error_mm"] for g in one["grasps"]] == \
+        [g["pose_error_mm"] for g in three["grasps"]]
+    with pytest.raises(InputError, match="at least one lift"):
+        grasp_case(box, ObjectCollider(box), n_lifts=0)
+
+
+def _case(mesh, view, method, lifts):
+    return {"mesh": mesh, "view": view, "method": method, "lifts": lifts,
+            "lift_success": lifts[0], "grasps": [], "time_s": 0.1,
+            "joint_error_best_deg": 1.0}
+
+
+def test_paired_lifts_and_per_object_rows_on_a_known_table():
+    # 4 views x 3 ranks = 12 trials; plus a view only cnn ran (unpaired) and an old case
+    # of one lift without the "lifts" key
+    T, F = True, False
+    cnn = [[T, T, T], [T, T, T], [T, T, F], [T, T, T]]
+    hull = [[F, F, F], [T, F, F], [F, T, T], [F, F, T]]
+    cases = [_case("mug", v, "cnn", cnn[v]) for v in range(2)]
+    cases += [_case("bowl", v, "cnn", cnn[v]) for v in range(2, 4)]
+    cases += [_case("mug", v, "convex-hull", hull[v]) for v in range(2)]
+    cases += [_case("bowl", v, "convex-hull", hull[v]) for v in range(2, 4)]
+    cases.append(_case("bowl", 9, "cnn", [T, T, T]))
+    old = _case("mug", 5, "convex-hull", [F])
+    del old["lifts"]
+    cases.append(old)
+    paired = paired_lifts(cases, ["convex-hull", "cnn"])
+    # discordant trials: cnn alone 8, the hull alone 1; exact p = 2 P(X <= 1), X ~ B(9, 1/2)
+    assert paired == [{"method": "convex-hull", "baseline": "cnn", "trials": 12,
+                       "only_method": 1, "only_baseline": 8,
+                       "p_value": pytest.approx(2 * 10 / 512)}]
+    rows = lifts_per_object(cases, ["cnn", "convex-hull"])
+    assert rows == [{"object": "mug", "method": "cnn", "lifts": 6, "successes": 6},
+                    {"object": "mug", "method": "convex-hull", "lifts": 7, "successes": 1},
+                    {"object": "bowl", "method": "cnn", "lifts": 9, "successes": 8},
+                    {"object": "bowl", "method": "convex-hull", "lifts": 6, "successes": 3}]
+    summary = summarize_grasps(cases, ["cnn", "convex-hull"])
+    assert (summary["convex-hull"]["lift_successes"], summary["convex-hull"]["lifts"]) == (4, 13)
+    assert summary["cnn"]["lift_success"] == pytest.approx(14 / 15)
+    assert summary["cnn"]["lift_success_best"] == 1.0
 
 
 def test_cli_writes_json_and_markdown_and_resumes(tmp_path):
@@ -82,3 +167,17 @@ def test_cli_bad_method(tmp_path, capsys):
                "--out", str(tmp_path / "g.json")])
     assert rc == 2
     assert "unknown method" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("lifts", ["0", "-2"])
+def test_cli_bad_lifts_is_one_line_and_writes_nothing(tmp_path, capsys, lifts):
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    objects()[0][1].export(meshes / "box.stl")
+    out = tmp_path / "res" / "g.json"
+    rc = main(["grasp", "evaluate", "--meshes", str(meshes), "--methods", "partial",
+               "--lifts", lifts, "--out", str(out)])
+    assert rc == 2
+    err = capsys.readouterr().err.strip()
+    assert "--lifts must be at least 1" in err and len(err.splitlines()) == 1
+    assert not out.parent.exists() or not list(out.parent.iterdir())

@@ -9,6 +9,7 @@ which sensing uses too; the grasping stages, one module each:
 * :mod:`.planner` - sampled approaches, ranked by GraspIt!'s energy;
 * :mod:`.execution` - the paper's execution protocol and its pose and joint errors;
 * :mod:`.lift` - a MuJoCo lift test on a CoACD decomposition (physics imported lazily);
+* :mod:`.statistics` - Wilson intervals of lift success and McNemar's paired test;
 * :mod:`.evaluate` - ``visuotactile grasp evaluate`` (Tables III, IV and V).
 
 >>> import trimesh

@@ -7,6 +7,11 @@ III), the mean error over the hand's 7 joints (Table IV), and, on the real robot
 success, joint error and completion time (Table V).  Here the lift is the MuJoCo test of
 :mod:`visuotactile.grasping.lift`.  ``visuotactile grasp evaluate`` runs this over a folder of
 meshes and writes a JSON file and a Markdown table beside it.
+
+One lift per view cannot tell methods apart, so the ``K`` best-ranked executed grasps of
+each completion are each lifted (``--lifts``); a method's lift success comes with its Wilson
+95 % interval, and every method is compared with ``cnn`` on the same trials (view and grasp
+rank) by McNemar's exact test (:mod:`visuotactile.grasping.statistics`).
 """
 from __future__ import annotations
 
@@ -26,14 +31,18 @@ from .execution import execute_grasp
 from .planner import plan_grasps
 from .quality import object_frame
 
-__all__ = ["evaluate_grasps", "grasp_case", "summarize_grasps", "grasp_markdown", "run_cli",
-           "ALL_METHODS"]
+__all__ = ["evaluate_grasps", "grasp_case", "summarize_grasps", "lifts_per_object",
+           "paired_lifts", "grasp_markdown", "run_cli", "ALL_METHODS", "N_LIFTS"]
 
 ALL_METHODS = ("cnn", "depth-cnn", "partial", "convex-hull", "gpis")
 #: grasps executed per completion, best first
 N_EXECUTE = 5
 #: approach directions sampled per completion (times 4 spreads and 2 rolls)
 N_DIRECTIONS = 24
+#: best-ranked executed grasps lifted per completion
+N_LIFTS = 3
+#: the method every other is compared with on paired lifts (the paper's own method)
+BASELINE = "cnn"
 
 
 def _joints_deg(config) -> list:
@@ -41,8 +50,9 @@ def _joints_deg(config) -> list:
 
 
 def grasp_case(completion_mesh, truth: ObjectCollider, n_execute: int = N_EXECUTE,
-               n_directions: int = N_DIRECTIONS, pieces=None, lift_options=None) -> dict:
-    """Plan on one completion, execute the best grasps on the truth, lift the best one.
+               n_directions: int = N_DIRECTIONS, pieces=None, lift_options=None,
+               n_lifts: int = 1) -> dict:
+    """Plan on one completion, execute the best grasps on the truth, lift the best ones.
 
     Parameters
     ----------
@@ -58,19 +68,30 @@ def grasp_case(completion_mesh, truth: ObjectCollider, n_execute: int = N_EXECUT
         Convex pieces of the truth for the lift test; no lift test if omitted.
     lift_options : dict, optional
         Keyword options for :func:`visuotactile.grasping.lift.lift_test`.
+    n_lifts : int
+        How many of the best-ranked executed grasps to lift (at most ``n_execute``).
 
     Returns
     -------
     dict
         ``n_grasps`` (executed), mean ``pose_error_mm`` and ``joint_error_deg`` over them,
         ``epsilon_planned`` and ``epsilon`` (on the truth, 0 for no force closure),
-        ``joint_error_best_deg`` and ``lift_success`` of the best grasp, ``plan_time_s``
-        (planning and execution) and ``grasps`` (one entry per executed grasp).
+        ``joint_error_best_deg``, ``lift_success`` and ``lift_slip_mm`` of the best grasp,
+        ``lifts`` (one verdict per lift trial, best rank first: ``min(n_lifts, n_execute)``
+        of them, a rank the planner found no grasp for counted as failed; None without a
+        lift test), ``plan_time_s`` (planning and execution) and ``grasps`` (one entry per
+        executed grasp, with its ``lift_success`` and ``lift_slip_mm`` if it was lifted).
     """
+    if n_lifts < 1:
+        raise InputError(f"need at least one lift per completion; got {n_lifts}")
+    # the same trials for every method, so that methods can be compared pairwise: a
+    # missing grasp is a lift that failed, as it would on a robot
+    n_trials = min(n_lifts, n_execute)
     row = {"n_grasps": 0, "pose_error_mm": float("nan"), "joint_error_deg": float("nan"),
            "joint_error_best_deg": float("nan"), "epsilon_planned": float("nan"),
            "epsilon": float("nan"), "lift_success": None if pieces is None else False,
-           "lift_slip_mm": float("nan"), "plan_time_s": 0.0, "grasps": []}
+           "lift_slip_mm": float("nan"), "plan_time_s": 0.0, "grasps": [],
+           "lifts": None if pieces is None else [False] * n_trials}
     if completion_mesh is None or len(completion_mesh.faces) == 0:
         return row
     t0 = time.perf_counter()
@@ -99,10 +120,13 @@ def grasp_case(completion_mesh, truth: ObjectCollider, n_execute: int = N_EXECUT
     if pieces is not None:
         from .lift import lift_test
 
-        best = executions[0]
-        result = lift_test(pieces, best.pose, best.config, **(lift_options or {}))
-        row["lift_success"] = result.success
-        row["lift_slip_mm"] = 1000.0 * result.slip
+        for rank, e in enumerate(executions[:n_trials]):
+            result = lift_test(pieces, e.pose, e.config, **(lift_options or {}))
+            row["grasps"][rank].update(lift_success=result.success,
+                                       lift_slip_mm=1000.0 * result.slip)
+            row["lifts"][rank] = result.success
+        row["lift_success"] = row["grasps"][0]["lift_success"]
+        row["lift_slip_mm"] = row["grasps"][0]["lift_slip_mm"]
     return row
 
 
@@ -111,20 +135,33 @@ def _mean(values) -> float:
     return float(np.mean(v)) if v else float("nan")
 
 
+def _trials(case) -> list:
+    """The lift verdicts of one case, best rank first (a case from before ``--lifts``
+    existed had one lift, its best grasp's)."""
+    lifts = case.get("lifts")
+    if lifts is not None:
+        return [bool(v) for v in lifts]
+    return [] if case.get("lift_success") is None else [bool(case["lift_success"])]
+
+
 def summarize_grasps(cases, methods) -> dict:
     """Per-method figures of the paper's Tables III, IV and V.
 
-    Pose and joint errors and epsilon are means over every executed grasp; lift success and
-    the best grasp's joint error are over cases (one lift per view and method); time is the
-    median completion time.
+    Pose and joint errors and epsilon are means over every executed grasp; lift success is
+    over every lift trial (``lift_successes`` of ``lifts``, with its Wilson 95 % interval
+    ``lift_ci95``, Wilson 1927), ``lift_success_best`` and the best grasp's joint error over
+    cases (the best grasp of each view); time is the median completion time.
     """
+    from .statistics import wilson_interval
+
     out = {}
     for m in methods:
         rows = [c for c in cases if c["method"] == m]
         if not rows:
             continue
         grasps = [g for c in rows for g in c["grasps"]]
-        lifts = [c["lift_success"] for c in rows if c["lift_success"] is not None]
+        lifts = [t for c in rows for t in _trials(c)]
+        best = [c["lift_success"] for c in rows if c["lift_success"] is not None]
         out[m] = {
             "n_cases": len(rows),
             "n_grasps": len(grasps),
@@ -132,6 +169,10 @@ def summarize_grasps(cases, methods) -> dict:
             "joint_error_deg": _mean(g["joint_error_deg"] for g in grasps),
             "joint_error_best_deg": _mean(c["joint_error_best_deg"] for c in rows),
             "lift_success": float(np.mean(lifts)) if lifts else None,
+            "lifts": len(lifts),
+            "lift_successes": int(sum(lifts)),
+            "lift_ci95": list(wilson_interval(int(sum(lifts)), len(lifts))) if lifts else None,
+            "lift_success_best": float(np.mean(best)) if best else None,
             "epsilon_mean": _mean(max(g["epsilon"], 0.0) for g in grasps),
             "epsilon_planned_mean": _mean(max(g["epsilon_planned"], 0.0) for g in grasps),
             "time_s_median": float(statistics.median(c["time_s"] for c in rows)),
@@ -139,24 +180,132 @@ def summarize_grasps(cases, methods) -> dict:
     return out
 
 
+def lifts_per_object(cases, methods) -> list:
+    """Lift trials and successes of every object and method, in the objects' order.
+
+    Returns
+    -------
+    list of dict
+        ``object``, ``method``, ``lifts`` and ``successes``, one row per object and method
+        that has lift trials.
+    """
+    rows = {}
+    for c in cases:
+        if c["method"] not in methods:
+            continue
+        trials = _trials(c)
+        if trials:
+            r = rows.setdefault((c["mesh"], c["method"]),
+                                {"object": c["mesh"], "method": c["method"], "lifts": 0,
+                                 "successes": 0})
+            r["lifts"] += len(trials)
+            r["successes"] += int(sum(trials))
+    order = list(dict.fromkeys(c["mesh"] for c in cases))
+    return sorted(rows.values(), key=lambda r: (order.index(r["object"]),
+                                                list(methods).index(r["method"])))
+
+
+def paired_lifts(cases, methods, baseline: str = BASELINE) -> list:
+    """Every method against ``baseline`` on the same lift trials (McNemar 1947, exact).
+
+    A trial is one object, view and grasp rank; both methods lifted their grasp of that
+    rank on the same view, so the comparison is paired and only the trials where they
+    disagree tell them apart (:func:`visuotactile.grasping.statistics.mcnemar`).
+
+    Returns
+    -------
+    list of dict
+        ``method``, ``baseline``, ``trials`` (paired), ``only_method`` and ``only_baseline``
+        (the discordant trials each alone lifted) and ``p_value`` (two-sided); none if
+        ``baseline`` has no lift trials.
+    """
+    from .statistics import mcnemar
+
+    def by_view(method):
+        return {(c["mesh"], c["view"]): _trials(c) for c in cases
+                if c["method"] == method and _trials(c)}
+
+    base = by_view(baseline)
+    out = []
+    if not base:
+        return out
+    for m in methods:
+        if m == baseline:
+            continue
+        other = by_view(m)
+        a, b = [], []
+        for key, tb in base.items():
+            tm = other.get(key)
+            if tm is not None:
+                n = min(len(tm), len(tb))
+                a += tm[:n]
+                b += tb[:n]
+        if not a:
+            continue
+        test = mcnemar(np.array(a, dtype=bool), np.array(b, dtype=bool))
+        out.append({"method": m, "baseline": baseline, "trials": test.n,
+                    "only_method": test.only_a, "only_baseline": test.only_b,
+                    "p_value": test.p_value})
+    return out
+
+
 def _fmt(v, spec: str) -> str:
     return "-" if v is None or not np.isfinite(v) else format(v, spec)
 
 
-def grasp_markdown(summary: dict, title: str = "") -> str:
-    """The summary as a Markdown table (the paper's Tables III, IV and V)."""
+def _lift_cell(e: dict) -> str:
+    if e["lift_success"] is None:
+        return "-"
+    cell = f"{100 * e['lift_success']:.1f} %"
+    if e.get("lift_ci95") is not None:     # summaries from before the intervals have none
+        lo, hi = e["lift_ci95"]
+        cell += f" ({e['lift_successes']}/{e['lifts']}, {100 * lo:.1f}-{100 * hi:.1f})"
+    return cell
+
+
+def grasp_markdown(summary: dict, title: str = "", per_object=None, paired=None) -> str:
+    """The summary as Markdown tables (the paper's Tables III, IV and V).
+
+    Parameters
+    ----------
+    summary : dict
+        :func:`summarize_grasps`.
+    title : str
+    per_object : list of dict, optional
+        :func:`lifts_per_object`: a table of successes / lifts per object and method.
+    paired : list of dict, optional
+        :func:`paired_lifts`: a table of the paired comparisons.
+    """
     lines = [f"### {title}", ""] if title else []
     lines += ["| method | grasps | pose error mm (Table III) | joint error deg (Table IV) | "
-              "lift success (Table V) | best-grasp joint error deg (Table V) | epsilon | "
+              "lift success, successes/lifts and Wilson 95 % interval (Table V) | "
+              "best-grasp joint error deg (Table V) | epsilon | "
               "completion time s (Table V) |",
               "|---|---|---|---|---|---|---|---|"]
     for m, e in summary.items():
-        lift = "-" if e["lift_success"] is None else f"{100 * e['lift_success']:.1f} %"
+        lift = _lift_cell(e)
         lines.append(f"| {m} | {e['n_grasps']} | {_fmt(e['pose_error_mm'], '.1f')} | "
                      f"{_fmt(e['joint_error_deg'], '.2f')} | {lift} | "
                      f"{_fmt(e['joint_error_best_deg'], '.2f')} | "
                      f"{_fmt(e['epsilon_mean'], '.3f')} | "
                      f"{_fmt(e['time_s_median'], '.3f')} |")
+    if per_object:
+        methods = list(dict.fromkeys(r["method"] for r in per_object))
+        cells = {(r["object"], r["method"]): f"{r['successes']}/{r['lifts']}"
+                 for r in per_object}
+        lines += ["", "Lifts held per object (successes/lifts):", "",
+                  "| object | " + " | ".join(methods) + " |",
+                  "|---|" + "---|" * len(methods)]
+        for obj in dict.fromkeys(r["object"] for r in per_object):
+            lines.append(f"| {obj} | " + " | ".join(cells.get((obj, m), "-") for m in methods)
+                         + " |")
+    if paired:
+        lines += ["", "Paired lifts (same object, view and grasp rank), McNemar's exact test:",
+                  "", "| method | against | paired lifts | held only by method | "
+                  "held only by the other | p (two-sided) |", "|---|---|---|---|---|---|"]
+        for r in paired:
+            lines.append(f"| {r['method']} | {r['baseline']} | {r['trials']} | "
+                         f"{r['only_method']} | {r['only_baseline']} | {r['p_value']:.3g} |")
     return "\n".join(lines) + "\n"
 
 
@@ -171,7 +320,8 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
                     progress: Optional[bool] = None, done=None, on_case=None,
                     protocol: str = "clean", moves: int = 6,
                     contact_error: float = 0.003, engine: str = "local",
-                    workers: Optional[int] = None, address: Optional[str] = None) -> dict:
+                    workers: Optional[int] = None, address: Optional[str] = None,
+                    n_lifts: int = N_LIFTS) -> dict:
     """Plan on every method's completion of simulated views and execute on the truth.
 
     Parameters
@@ -186,7 +336,7 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
     n_execute, n_directions : int
         See :func:`grasp_case`.
     lift : bool
-        Run the MuJoCo lift test on each case's best grasp (needs ``mujoco`` and
+        Run the MuJoCo lift test on each case's best grasps (needs ``mujoco`` and
         ``coacd``).
     cache_dir : path, optional
         Where convex decompositions are cached (see
@@ -210,12 +360,15 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
     engine, workers, address
         Where the objects run, one task each (:func:`visuotactile.engine.map_tasks`; default
         here, one after another); the cases are the same on every engine.
+    n_lifts : int
+        The best-ranked executed grasps lifted per completion (at most ``n_execute``).
 
     Returns
     -------
     dict
-        ``config``, ``methods`` (per-method summary) and ``cases`` (one row per view and
-        method).
+        ``config``, ``methods`` (per-method summary), ``lifts_per_object``
+        (:func:`lifts_per_object`), ``paired`` (:func:`paired_lifts`, against ``cnn`` or,
+        without it, the first method) and ``cases`` (one row per view and method).
     """
     from tqdm import tqdm
 
@@ -230,6 +383,8 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
     if n_execute < 1 or n_directions < 1:
         raise InputError(f"need at least one grasp and one approach direction; got "
                          f"{n_execute} and {n_directions}")
+    if n_lifts < 1:
+        raise InputError(f"need at least one lift per completion; got {n_lifts}")
     split_lookup = split_lookup or {}
     done = dict(done or {})
     objects = list(objects)
@@ -242,7 +397,7 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
     in_process = engine == "local" and (workers or 1) <= 1
     tasks = [dict(oi=oi, name=name, mesh=mesh, views=views, seed=seed, sensing=sensing,
                   methods=methods, n_execute=n_execute, n_directions=n_directions,
-                  lift=lift, cache_dir=cache_dir,
+                  lift=lift, cache_dir=cache_dir, n_lifts=n_lifts,
                   split=split_lookup.get(name, "unseen_mesh"),
                   done={k: c for k, c in done.items() if k[0] == name},
                   # here, the resume file is saved after every view; elsewhere per object
@@ -262,10 +417,13 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
     bar.close()
     config = {"views": views, "seed": seed, "methods": methods, "n_execute": n_execute,
               "n_directions": n_directions, "lift": lift, "n_objects": len(objects),
-              "protocol": protocol}
+              "protocol": protocol, "n_lifts": min(n_lifts, n_execute) if lift else 0}
     if sensing.touch_model == "hand":
         config.update(moves=moves, contact_error=contact_error)
-    return {"config": config, "methods": summarize_grasps(cases, methods), "cases": cases}
+    baseline = BASELINE if BASELINE in methods else methods[0]
+    return {"config": config, "methods": summarize_grasps(cases, methods),
+            "lifts_per_object": lifts_per_object(cases, methods),
+            "paired": paired_lifts(cases, methods, baseline), "cases": cases}
 
 
 def _object_task(task: dict) -> list:
@@ -273,7 +431,7 @@ def _object_task(task: dict) -> list:
 
 
 def _grasp_object(oi, name, mesh, views, seed, sensing, methods, n_execute, n_directions,
-                  lift, cache_dir, split, done, on_view=None) -> list:
+                  lift, cache_dir, split, done, on_view=None, n_lifts=1) -> list:
     """The cases of every view and method of one object (a task of :func:`evaluate_grasps`,
     whose arguments these are); ``on_view`` is called with them after each view."""
     from ..completion import complete
@@ -304,7 +462,8 @@ def _grasp_object(oi, name, mesh, views, seed, sensing, methods, n_execute, n_di
             elapsed = time.perf_counter() - t0
             row = {"mesh": name, "view": view.view, "method": method, "split": split,
                    "time_s": float(c.timings.get("total", elapsed))}
-            row.update(grasp_case(c.mesh, truth, n_execute, n_directions, posed))
+            row.update(grasp_case(c.mesh, truth, n_execute, n_directions, posed,
+                                  n_lifts=n_lifts))
             cases.append(row)
         if on_view is not None:
             on_view(cases)
@@ -322,6 +481,9 @@ def run_cli(args) -> int:
     methods = parse_methods(args.methods)
     if args.views < 1:
         raise InputError(f"--views must be at least 1; got {args.views}")
+    n_lifts = getattr(args, "lifts", N_LIFTS)
+    if n_lifts < 1:
+        raise InputError(f"--lifts must be at least 1 (lifts per completion); got {n_lifts}")
     out = Path(args.out)
     check_outputs({"--out": out, "its table": out.with_suffix(".md"),
                    "its resume file": out.with_name(f".{out.name}.partial")},
@@ -340,6 +502,8 @@ def run_cli(args) -> int:
               "n_directions": n_directions, "lift": lift, "meshes": str(args.meshes)}
     if protocol != "clean":   # runs from before protocols existed stay resumable
         config.update(protocol=protocol, moves=moves)
+    if lift and min(n_lifts, n_execute) != 1:   # and those from before --lifts, one lift each
+        config.update(n_lifts=min(n_lifts, n_execute))
     # resume: cases of an interrupted run with the same configuration are reused
     done = load_done(out, config)
     save = CaseLog(out, config)
@@ -349,7 +513,7 @@ def run_cli(args) -> int:
                              n_execute=n_execute, n_directions=n_directions, lift=lift,
                              split_lookup=model_split_lookup(), done=done, on_case=save,
                              protocol=protocol, moves=moves, engine=engine,
-                             workers=workers, address=address)
+                             workers=workers, address=address, n_lifts=n_lifts)
     if not result["cases"]:
         save.finish()
         raise InputError(f"no view of the {len(objects)} meshes in {args.meshes} passed the "
@@ -359,7 +523,8 @@ def run_cli(args) -> int:
     from ..provenance import provenance, stamp
     result["provenance"] = provenance(getattr(args, "command_line", None), methods)
     write_json_atomic(out, result)
-    md = grasp_markdown(result["methods"], f"grasping (Tables III, IV, V), {protocol} protocol")
+    md = grasp_markdown(result["methods"], f"grasping (Tables III, IV, V), {protocol} protocol",
+                        result["lifts_per_object"], result["paired"])
     md += "\n" + stamp(result["provenance"])
     md_path = write_text_atomic(out.with_suffix(".md"), md)
     save.finish()
