@@ -8,7 +8,7 @@ MODULES = ["visuotactile.simulation", "visuotactile.depth_image", "visuotactile.
            "visuotactile.completion", "visuotactile.completion.base",
            "visuotactile.sensing.guarded_touch", "visuotactile.rosbag",
            "visuotactile.models.device", "visuotactile.completion.noise",
-           "visuotactile.grasping.statistics"]
+           "visuotactile.grasping.statistics", "visuotactile.grasping.plan"]
 
 
 @pytest.mark.parametrize("name", MODULES)

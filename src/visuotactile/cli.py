@@ -279,7 +279,7 @@ def _add_scoring(sub) -> None:
 
 
 def _add_grasp(sub) -> None:
-    """``visuotactile grasp evaluate``."""
+    """``visuotactile grasp evaluate|plan``."""
     p = sub.add_parser("grasp", help="grasp experiments")
     gsub = p.add_subparsers(dest="grasp_command", metavar="ACTION")
     gsub.required = True
@@ -310,6 +310,25 @@ def _add_grasp(sub) -> None:
                         "with --engine ray)")
     _add_engine(g, "per-object tasks")
     g.set_defaults(func=_dispatch("grasping.evaluate"))
+
+    g = gsub.add_parser("plan", help="ranked grasps on the completion of your cloud (JSON)")
+    g.add_argument("--depth", required=True, help="depth CLOUD of one object, camera frame")
+    g.add_argument("--tactile", default=None, help="tactile CLOUD, camera frame")
+    g.add_argument("--method", default="cnn",
+                   help="completion method: cnn (the paper's), depth-cnn, partial, convex-hull "
+                        "or gpis (default cnn)")
+    g.add_argument("--camera-pose", default=None, metavar="FILE",
+                   help="camera-to-world pose (4x4 text or JSON): report the grasps and the "
+                        "mesh in the world frame (default: the camera frame)")
+    g.add_argument("--grasps", type=int, default=10,
+                   help="best-ranked grasps written (default 10)")
+    g.add_argument("--directions", type=int, default=24,
+                   help="approach directions sampled, times 4 spreads and 2 rolls (default 24)")
+    g.add_argument("--out", required=True, help="GRASPS.json")
+    g.add_argument("--mesh", default=None, metavar="MESH",
+                   help="also write the completion planned on (.ply, .obj, .stl, .off), in "
+                        "the grasps' frame")
+    g.set_defaults(func=_dispatch("grasping.plan"))
 
 
 def _add_experiment(sub) -> None:

@@ -10,7 +10,9 @@ which sensing uses too; the grasping stages, one module each:
 * :mod:`.execution` - the paper's execution protocol and its pose and joint errors;
 * :mod:`.lift` - a MuJoCo lift test on a CoACD decomposition (physics imported lazily);
 * :mod:`.statistics` - Wilson intervals of lift success and McNemar's paired test;
-* :mod:`.evaluate` - ``visuotactile grasp evaluate`` (Tables III, IV and V).
+* :mod:`.evaluate` - ``visuotactile grasp evaluate`` (Tables III, IV and V);
+* :mod:`.plan` - grasps for a user's data: ranked grasps on a completion, in the user's
+  frame, with the network's confidence (``visuotactile grasp plan``).
 
 >>> import trimesh
 >>> from visuotactile.grasping import plan_grasps
@@ -23,10 +25,11 @@ from ..hand import (CONTACT_THRESHOLD, JOINT_NAMES, LINK_NAMES, BarrettHand, Con
                     HandConfig, ObjectCollider, approach_to_contact, auto_grasp,
                     palm_pose_from_approach)
 from .execution import Execution, execute_grasp, grasp_errors
+from .plan import PlannedGrasp, plan_grasps_for
 from .planner import Grasp, fibonacci_sphere, plan_grasps
 from .quality import GraspQuality, grasp_quality
 
 __all__ = ["BarrettHand", "HandConfig", "JOINT_NAMES", "LINK_NAMES", "palm_pose_from_approach",
            "ObjectCollider", "Contacts", "CONTACT_THRESHOLD", "approach_to_contact", "auto_grasp",
            "GraspQuality", "grasp_quality", "Grasp", "plan_grasps", "fibonacci_sphere",
-           "Execution", "execute_grasp", "grasp_errors"]
+           "Execution", "execute_grasp", "grasp_errors", "PlannedGrasp", "plan_grasps_for"]
