@@ -647,13 +647,14 @@ def create_app(config: Optional[ServiceConfig] = None, **settings):
                 "max_concurrent": config.max_concurrent,
                 "uptime_s": round(time.time() - state.started, 3), **state.counts}
 
+    # the cards are read once: the methods and their model cards do not change while serving
+    cards = method_cards()
+
     @app.get("/methods")
     async def methods():
         """Every completion method, with the shipped networks' model cards."""
-        cards = method_cards()
-        for name in cards:
-            cards[name]["available"] = name not in state.unavailable
-        return {"methods": [cards[m] for m in state.methods]}
+        return {"methods": [dict(cards[m], available=m not in state.unavailable)
+                            for m in state.methods]}
 
     @app.post("/complete")
     async def complete(request: Request):

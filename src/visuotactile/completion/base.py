@@ -23,7 +23,8 @@ from ..errors import InputError
 from ..grid import VoxelGrid
 
 __all__ = ["Completion", "Stopwatch", "register", "METHODS", "complete", "check_inputs",
-           "check_method", "observe", "Observation", "MIN_DEPTH_POINTS", "MAX_EXTENT"]
+           "check_method", "observe", "Observation", "rigid_transform", "MIN_DEPTH_POINTS",
+           "MAX_EXTENT"]
 
 #: fewest finite depth points a completion is attempted from
 MIN_DEPTH_POINTS = 10
@@ -283,8 +284,8 @@ def _check_options(method: str, options: dict) -> None:
                              f"got {value!r}")
 
 
-def _rigid(camera_pose) -> np.ndarray:
-    """``camera_pose`` as a checked rigid 4x4 transform."""
+def rigid_transform(camera_pose) -> np.ndarray:
+    """``camera_pose`` as a checked rigid 4x4 transform (InputError otherwise)."""
     try:
         pose = np.asarray(camera_pose, dtype=np.float64)
     except (TypeError, ValueError):
@@ -368,7 +369,7 @@ def observe(depth_points, tactile_points=None, camera_pose=None, t0=None) -> Obs
     t0 = time.perf_counter() if t0 is None else t0
     pose = None
     if camera_pose is not None:
-        pose = _rigid(camera_pose)
+        pose = rigid_transform(camera_pose)
         inv = np.linalg.inv(pose)
         # the shapes are checked before the move: a (3, N) array must not be reshaped
         # into nonsense

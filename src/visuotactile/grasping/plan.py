@@ -31,6 +31,7 @@ import trimesh
 from scipy.ndimage import map_coordinates
 
 from .. import io
+from ..completion.base import rigid_transform
 from ..errors import InputError
 from ..hand.kinematics import JOINT_NAMES
 from .planner import Grasp, plan_grasps
@@ -127,17 +128,6 @@ def contact_confidence(completion, points) -> Optional[float]:
     return float(np.clip(values, 0.0, 1.0).mean())
 
 
-def _rigid(pose) -> np.ndarray:
-    T = np.asarray(pose, dtype=np.float64)
-    if T.shape != (4, 4) or not np.isfinite(T).all():
-        raise InputError(f"camera_pose must be a finite 4x4 transform; got shape {T.shape}")
-    R = T[:3, :3]
-    if not (np.allclose(T[3], [0, 0, 0, 1], atol=1e-6)
-            and np.allclose(R @ R.T, np.eye(3), atol=1e-4) and np.linalg.det(R) > 0):
-        raise InputError("camera_pose must be a rigid transform (a rotation and a translation)")
-    return T
-
-
 def plan_grasps_for(completion, n: int = N_GRASPS, directions: int = N_DIRECTIONS,
                     camera_pose=None) -> list:
     """Plan ranked grasps on a completion and report them in the user's frame.
@@ -171,7 +161,7 @@ def plan_grasps_for(completion, n: int = N_GRASPS, directions: int = N_DIRECTION
         raise InputError(f"need at least 1 grasp; got {n}")
     if int(directions) < 1:
         raise InputError(f"need at least 1 approach direction; got {directions}")
-    pose = None if camera_pose is None else _rigid(camera_pose)
+    pose = None if camera_pose is None else rigid_transform(camera_pose)
     mesh = completion.mesh
     if mesh is None or len(mesh.faces) == 0:
         raise InputError(f"the {completion.method} completion is empty; nothing to plan on")
