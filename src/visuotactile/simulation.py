@@ -42,6 +42,7 @@ import numpy as np
 
 from .errors import InputError
 from .grid import VoxelGrid
+from .plane import check_plane, plane_in_frame
 from .sensing.camera import Camera, object_pose, render_depth
 from .sensing.noise import KinectNoise
 from .sensing.observation import Observation
@@ -152,6 +153,7 @@ class SimulatedView:
     touch_moves: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     touch_model: str = "algorithm1"
     noise: str = "none"
+    table: Optional[np.ndarray] = None   # (4,) plane the object stands on, camera frame
 
 
 def with_moves(view: SimulatedView, k: int) -> SimulatedView:
@@ -210,6 +212,7 @@ class TouchContext:
     sensing: SensingConfig
     seed: object
     n_moves: Optional[int] = None
+    table: Optional[np.ndarray] = None
 
 
 def _algorithm1(ctx: TouchContext):
@@ -226,10 +229,12 @@ def _hand(ctx: TouchContext):
     lo, hi = ctx.sensing.moves
     n = int(rng.integers(lo, hi + 1)) if ctx.n_moves is None else int(ctx.n_moves)
     R, t = ctx.pose[:3, :3], ctx.pose[:3, 3]
-    # The collider is built once, in the object's frame: only the camera moves.
+    # The collider is built once, in the object's frame: only the camera moves (and the
+    # table, which is brought into that frame too).
     camera_in_object = -R.T @ t
+    table = None if ctx.table is None else plane_in_frame(ctx.table, ctx.pose)
     points, moves = guarded_moves(ctx.scene.mesh, camera_in_object, n_moves=n, seed=rng,
-                                  collider=ctx.scene.collider)
+                                  collider=ctx.scene.collider, table=table)
     points = points @ R.T + t
     if ctx.sensing.contact_error > 0 and len(points):
         points = points + rng.normal(0.0, ctx.sensing.contact_error, size=points.shape)
@@ -267,7 +272,8 @@ def simulate_view(scene: ObjectScene, rpy, sensing: SensingConfig = SensingConfi
                   min_depth_voxels: int = MIN_DEPTH_VOXELS,
                   min_inside_fraction: float = MIN_INSIDE_FRACTION,
                   timing: Optional[dict] = None,
-                  pose: Optional[np.ndarray] = None) -> Optional[SimulatedView]:
+                  pose: Optional[np.ndarray] = None,
+                  table=None) -> Optional[SimulatedView]:
     """Render, voxelise, filter and touch one view of an object.
 
     Parameters
@@ -295,6 +301,10 @@ def simulate_view(scene: ObjectScene, rpy, sensing: SensingConfig = SensingConfi
         The object-to-camera transform, instead of ``rpy`` at the working distance (e.g. an
         object standing on a table seen by a camera looking down at it,
         :mod:`visuotactile.tabletop`); ``rpy`` is then only recorded.
+    table : (4,) float, optional
+        The plane of the table the object stands on, in the camera frame
+        (:mod:`visuotactile.plane`): the hand's guarded moves stay above it and stop on it
+        (:mod:`visuotactile.sensing.guarded_touch`).  Algorithm 1 ignores it.
 
     Returns
     -------
@@ -302,6 +312,7 @@ def simulate_view(scene: ObjectScene, rpy, sensing: SensingConfig = SensingConfi
         None when the view does not pass the filter.
     """
     camera = scene.camera
+    table = None if table is None else check_plane(table)
     choice = None
     if choice_seed is not None:
         choice = np.random.default_rng(choice_seed)
@@ -339,16 +350,17 @@ def simulate_view(scene: ObjectScene, rpy, sensing: SensingConfig = SensingConfi
     clock.lap("voxelize")
     if (occ & truth).sum() < min_inside_fraction * occ.sum():
         return None
-    ctx = TouchContext(scene, pose, grid, truth, sensing, touch_seed, n_moves)
+    ctx = TouchContext(scene, pose, grid, truth, sensing, touch_seed, n_moves, table)
     points, moves = TOUCH_MODELS[touch_name](ctx)
     clock.lap("touch")
     obs = Observation(depth=depth, tactile=np.asarray(points, dtype=np.float64).reshape(-1, 3),
                       object_to_camera=pose,
                       meta={"mesh": scene.name, "view": int(view),
                             "rpy": np.asarray(rpy, dtype=float).tolist(),
-                            "distance": distance, "noise": noise_name, "touch": touch_name})
+                            "distance": distance, "noise": noise_name, "touch": touch_name,
+                            "table": table is not None})
     return SimulatedView(scene.name, int(view), obs, grid, truth, posed, occ,
-                         np.asarray(moves, dtype=np.int64), touch_name, noise_name)
+                         np.asarray(moves, dtype=np.int64), touch_name, noise_name, table)
 
 
 #: the evaluation protocols: (depth noise, touch model) of each

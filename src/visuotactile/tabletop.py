@@ -23,13 +23,11 @@ import numpy as np
 import trimesh
 
 from .errors import InputError, one_line
+from .plane import TABLE_THICKNESS
 from .sensing.camera import Camera, render_depth_image
 
 __all__ = ["TableScene", "stable_pose", "camera_looking_at", "table_scene", "write_table_scene",
            "read_camera_pose"]
-
-#: thickness of the simulated table top, metres
-TABLE_THICKNESS = 0.02
 
 
 @dataclass

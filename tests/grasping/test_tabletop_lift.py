@@ -162,3 +162,19 @@ def test_tabletop_views_stand_the_object_on_the_table():
         # the depth is the object alone, in the camera frame, in front of the camera
         assert v.observation.depth[:, 2].min() > 0.3
         assert np.abs(plane_height(plane, v.observation.depth)).max() < 0.2
+
+
+def test_tabletop_guarded_moves_stay_above_the_table():
+    from visuotactile.simulation import protocol_sensing
+
+    box = trimesh.creation.box((0.05, 0.07, 0.11))
+    views = tabletop_views("box", box, 2, seed=[4, 0], sensing=protocol_sensing("live"))
+    assert len(views) == 2
+    for v, cam in views:
+        plane = plane_from_camera_pose(cam)
+        np.testing.assert_allclose(v.table, plane)            # the view knows its table
+        touched = v.observation.tactile
+        assert len(touched) >= 3
+        # every contact is on the box above the table (3 mm localisation error aside)
+        assert plane_height(plane, touched).min() > -0.012
+

@@ -71,6 +71,32 @@ def test_candidates_start_behind_the_object_and_move_towards_the_camera(two_hypo
     assert np.array(d0["start_pose"]).shape == (4, 4) and d0["travel_m"] > 0
 
 
+def test_on_a_table_candidates_tilt_about_the_level_line_and_start_above_it(two_hypotheses):
+    from visuotactile.hand.clearance import hand_clearance
+    from visuotactile.sensing.guarded_touch import TABLE_CLEARANCE
+
+    grid, p = two_hypotheses
+    # a table whose top is the block's underside (+y down in the camera frame), the camera
+    # above it looking down: the straight line of sight behind the block runs under it
+    occupied = grid.indices_to_points(np.argwhere(p > 0.5))
+    table = np.zeros(4)
+    table[:3] = [0.0, -np.cos(0.3), -np.sin(0.3)]             # tilted: the camera looks down
+    table[3] = -float((occupied @ table[:3]).min())
+    plain = candidate_moves(grid=grid, probabilities=p, n=64, seed=2)
+    hand = BarrettHand()
+    below = [hand_clearance(hand, m.start, HandConfig(spread=m.spread), table) for m in plain]
+    assert min(below) < 0.0
+    moves = candidate_moves(grid=grid, probabilities=p, n=64, seed=2, table=table)
+    up = table[:3]
+    level = -grid.center + (grid.center @ up) * up
+    level /= np.linalg.norm(level)
+    d = np.stack([m.direction for m in moves])
+    tilt = np.degrees(np.arccos(np.clip(d @ level, -1, 1)))
+    assert tilt.max() <= 35.0 + 1e-6
+    clear = [hand_clearance(hand, m.start, HandConfig(spread=m.spread), table) for m in moves]
+    assert min(clear) >= TABLE_CLEARANCE - 1e-9
+
+
 def test_candidates_are_seeded(two_hypotheses):
     grid, p = two_hypotheses
     a = candidate_moves(grid=grid, probabilities=p, n=8, seed=5)

@@ -31,7 +31,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..sensing.active import (N_CANDIDATES, candidate_moves, check_policy, choose_move)
-from ..sensing.guarded_touch import GuardedMove, execute_move
+from ..plane import plane_in_frame
+from ..sensing.guarded_touch import GuardedMove, execute_move, table_obstacles
 
 __all__ = ["TouchStep", "explore_view", "ORACLE_CANDIDATES", "check_moves"]
 
@@ -105,12 +106,21 @@ def _complete(view, tactile, method, options):
                     **options)
 
 
-def _execute(view, scene, move: GuardedMove, rng, contact_error: float, joint_step=None):
+def _obstacles(view, scene):
+    """What the hand stops on in the object's frame: the object, and its table if it has one."""
+    if getattr(view, "table", None) is None:
+        return None
+    T = np.asarray(view.observation.object_to_camera, dtype=np.float64)
+    return table_obstacles(scene.collider, plane_in_frame(view.table, T))
+
+
+def _execute(view, scene, move: GuardedMove, rng, contact_error: float, joint_step=None,
+             obstacles=None):
     """Execute a camera-frame move on the true object: contacts (camera frame), result."""
     T = np.asarray(view.observation.object_to_camera, dtype=np.float64)
     inv = np.linalg.inv(T)
     kwargs = {} if joint_step is None else {"joint_step": joint_step}
-    res = execute_move(scene.collider, move.transformed(inv), **kwargs)
+    res = execute_move(scene.collider, move.transformed(inv), obstacles=obstacles, **kwargs)
     pts = res.points @ T[:3, :3].T + T[:3, 3]
     if contact_error > 0 and len(pts):
         pts = pts + rng.normal(0.0, contact_error, size=pts.shape)
@@ -181,6 +191,10 @@ def explore_view(view, scene, policy: str, n_moves: int, method: str = "cnn",
     tactile = np.zeros((0, 3))
     steps = [TouchStep(0, completion, tactile)]
     obs = view.observation
+    # on a table, candidates stay above it and the hand stops on it, as the view's own
+    # random moves did (visuotactile.sensing.guarded_touch)
+    table = getattr(view, "table", None)
+    stops = _obstacles(view, scene) if policy != "random" and n_moves else None
     for k in range(n_moves):
         t0 = time.perf_counter()
         move, score, palm, config = None, None, None, None
@@ -192,18 +206,20 @@ def explore_view(view, scene, policy: str, n_moves: int, method: str = "cnn",
             if policy == "uncertainty" and completion.probabilities is None:
                 raise InputError(f"the uncertainty policy needs a method with occupancy "
                                  f"probabilities (cnn); {completion.method} has none")
-            moves = candidate_moves(completion, n_candidates, seed=cand_seed)
+            moves = candidate_moves(completion, n_candidates, seed=cand_seed, table=table)
             i, scores = choose_move(policy, moves, completion, seed=rng, touched=tactile,
                                     **dict(score_options or {}))
             move = moves[i]
             score = None if scores is None else float(scores.score[i])
             chosen_s = time.perf_counter() - t0
-            new, palm, config = _execute(view, scene, move, rng, contact_error)
+            new, palm, config = _execute(view, scene, move, rng, contact_error,
+                                         obstacles=stops)
         else:
-            moves = candidate_moves(completion, n_candidates, seed=cand_seed)
+            moves = candidate_moves(completion, n_candidates, seed=cand_seed, table=table)
             pick = rng.choice(len(moves), size=min(int(oracle_candidates), len(moves)),
                               replace=False)
-            options_k = [(moves[i],) + _execute(view, scene, moves[i], rng, contact_error)
+            options_k = [(moves[i],) + _execute(view, scene, moves[i], rng, contact_error,
+                                                obstacles=stops)
                          for i in pick]
             # the random policy's own next move is a candidate too: the oracle is never
             # worse than random at the first move

@@ -577,7 +577,8 @@ def tabletop_views(name, mesh, n_views: int, seed=0, sensing=None, scene=None,
     down at 30 to 45 degrees from a random side (:func:`visuotactile.tabletop.camera_looking_at`)
     and renders, voxelises, filters and touches the object alone in the camera frame
     (:func:`visuotactile.simulation.simulate_view`, the paper's filter) until ``n_views``
-    pass.  Given the object's convex pieces, the object first settles on the table in
+    pass; the hand's guarded moves know the table (level approaches that start above it
+    and stop on it, :mod:`visuotactile.sensing.guarded_touch`).  Given the object's convex pieces, the object first settles on the table in
     MuJoCo (:func:`visuotactile.grasping.lift.settle_on_table`): the camera sees, and the
     hand meets, an object at rest.
 
@@ -605,6 +606,7 @@ def tabletop_views(name, mesh, n_views: int, seed=0, sensing=None, scene=None,
     """
     from ..simulation import ObjectScene, SensingConfig, simulate_view
     from ..tabletop import camera_looking_at, stable_pose
+    from .table import plane_from_camera_pose
 
     sensing = sensing if sensing is not None else SensingConfig()
     scene = scene if scene is not None else ObjectScene(name, mesh)
@@ -628,7 +630,8 @@ def tabletop_views(name, mesh, n_views: int, seed=0, sensing=None, scene=None,
             float(rng.uniform(0.0, 2.0 * np.pi)))
         v = simulate_view(scene, np.full(3, np.nan), sensing, render_seed=key + [vi, 0],
                           touch_seed=key + [vi, 1], choice_seed=key + [vi, 2], view=vi,
-                          min_depth_points=10, pose=np.linalg.inv(camera_pose) @ T)
+                          min_depth_points=10, pose=np.linalg.inv(camera_pose) @ T,
+                          table=plane_from_camera_pose(camera_pose))
         if v is not None:
             out.append((v, camera_pose))
     return out

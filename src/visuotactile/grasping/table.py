@@ -16,26 +16,19 @@ mostly its own +y, partly forward.  The same plane gives the table's box for the
 execution on the true object (an obstacle the hand stops on) and for the MuJoCo lift test
 (:mod:`visuotactile.grasping.lift`).
 
-Each of the hand's collision primitives (a box palm and knuckles, capsule fingers,
-:mod:`visuotactile.hand.kinematics`) is tested against the half-space below it in closed form: a box reaches
-``c . n + d - sum_i h_i |a_i . n|`` from its centre ``c``, half extents ``h_i`` and axes
-``a_i``; a capsule the lower of its segment's ends minus its radius.
-
->>> import numpy as np
->>> from visuotactile.hand import BarrettHand, HandConfig
->>> floor = np.array([0.0, 0.0, 1.0, 0.0])                  # z = 0, the hand above it
->>> up = np.eye(4); up[2, 3] = 0.2                           # palm 20 cm up, facing up
->>> bool(hand_clearance(BarrettHand(), up, HandConfig(), floor) > 0.1)
-True
+The plane's geometry (its equation, heights, the table's box) is :mod:`visuotactile.plane`;
+the hand's height above it is :func:`visuotactile.hand.clearance.hand_clearance`, in closed
+form.  Both are re-exported here.
 """
 from __future__ import annotations
 
 import numpy as np
-import trimesh
 
 from ..errors import InputError
+from ..hand.clearance import hand_clearance
 from ..hand.kinematics import HandConfig
-from ..tabletop import TABLE_THICKNESS
+from ..plane import (TABLE_SIZE, TABLE_THICKNESS, check_plane, plane_height, table_box_pose,
+                     table_slab)
 
 __all__ = ["TABLE_TOLERANCE", "GRAVITY", "TABLE_SIZE", "TABLE_THICKNESS", "check_plane",
            "hand_clearance", "table_feasible", "plane_from_camera_pose", "gravity_from_plane",
@@ -47,54 +40,6 @@ __all__ = ["TABLE_TOLERANCE", "GRAVITY", "TABLE_SIZE", "TABLE_THICKNESS", "check
 TABLE_TOLERANCE = 0.003
 #: standard gravity, m/s^2
 GRAVITY = 9.81
-#: side of the simulated table top, metres (that of :func:`visuotactile.tabletop.table_scene`)
-TABLE_SIZE = 1.2
-
-
-def check_plane(plane) -> np.ndarray:
-    """A plane ``n . p + d = 0`` as (4,) floats with a unit normal ``n``."""
-    p = np.asarray(plane, dtype=np.float64).reshape(-1)
-    if p.shape != (4,) or not np.isfinite(p).all():
-        raise InputError(f"a table plane is 4 finite numbers (n, d with n . p + d = 0); got "
-                         f"shape {p.shape}")
-    norm = np.linalg.norm(p[:3])
-    if norm < 1e-9:
-        raise InputError("a table plane needs a non-zero normal")
-    return p / norm
-
-
-def hand_clearance(hand, pose, config, plane) -> float:
-    """Signed distance of the lowest point of the hand above a plane.
-
-    Parameters
-    ----------
-    hand : visuotactile.hand.BarrettHand
-    pose : (4, 4) float
-        Palm pose, the plane's frame.
-    config : visuotactile.hand.HandConfig
-    plane : (4,) float
-        ``n . p + d = 0``; the hand is meant to stay on the side ``n`` points to.
-
-    Returns
-    -------
-    float
-        Metres; negative where a link reaches below the plane.
-    """
-    plane = check_plane(plane)
-    n, d = plane[:3], plane[3]
-    poses = hand.link_poses(config, np.asarray(pose, np.float64))
-    shapes = hand.link_shapes()
-    height = poses[:, :3, 3] @ n + d
-    # each primitive's axes projected on the normal (rows: links, columns: axes)
-    along = np.abs(np.einsum("lij,i->lj", poses[:, :3, :3], n))
-    low = np.empty(len(shapes))
-    for i, s in enumerate(shapes):
-        if s.kind == "box":
-            low[i] = height[i] - 0.5 * float(np.dot(s.size, along[i]))
-        else:
-            radius, length = s.size
-            low[i] = height[i] - 0.5 * length * along[i, 2] - radius
-    return float(low.min())
 
 
 def table_feasible(hand, pose, config, plane, tolerance: float = TABLE_TOLERANCE,
@@ -144,37 +89,3 @@ def plane_from_camera_pose(camera_pose, table_height: float = 0.0) -> np.ndarray
 def gravity_from_plane(plane, g: float = GRAVITY) -> np.ndarray:
     """Gravity in the plane's frame: ``g`` m/s^2 straight down into the table."""
     return -float(g) * check_plane(plane)[:3]
-
-
-def plane_height(plane, points) -> np.ndarray:
-    """Signed heights of points above the plane (metres; negative inside the table)."""
-    p = check_plane(plane)
-    return np.asarray(points, dtype=np.float64) @ p[:3] + p[3]
-
-
-def _frame_with_z(z) -> np.ndarray:
-    """A rotation whose third column is the unit vector ``z``."""
-    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    return np.column_stack([x, np.cross(z, x), z])
-
-
-def table_box_pose(plane, center, thickness: float = TABLE_THICKNESS) -> np.ndarray:
-    """Pose (4x4) of a table-top box ``thickness`` thick whose top face lies on the plane,
-    centred under ``center`` (a point above the table, e.g. the object's centre); its +z is
-    the plane's normal."""
-    p = check_plane(plane)
-    c = np.asarray(center, dtype=np.float64).reshape(3)
-    T = np.eye(4)
-    T[:3, :3] = _frame_with_z(p[:3])
-    T[:3, 3] = c - (float(c @ p[:3] + p[3]) + 0.5 * thickness) * p[:3]
-    return T
-
-
-def table_slab(plane, center, size: float = TABLE_SIZE,
-               thickness: float = TABLE_THICKNESS) -> trimesh.Trimesh:
-    """The table top as a box mesh, ``size`` square (see :func:`table_box_pose`)."""
-    box = trimesh.creation.box((size, size, thickness))
-    box.apply_transform(table_box_pose(plane, center, thickness))
-    return box

@@ -52,7 +52,7 @@ import numpy as np
 from ..errors import InputError
 from ..hand.kinematics import BarrettHand, palm_pose_from_approach
 from ..metrics import binary_entropy
-from .guarded_touch import GuardedMove
+from .guarded_touch import GuardedMove, level_approach, raise_above_table
 
 __all__ = ["POLICIES", "SCORES", "N_CANDIDATES", "MAX_TILT", "LOOKAHEAD", "MoveScores",
            "candidate_moves", "hand_sample_points", "finger_closing_points", "contact_value",
@@ -122,7 +122,7 @@ def _arrays(completion=None, grid=None, probabilities=None, uncertainty=None):
 
 def candidate_moves(completion=None, n: int = N_CANDIDATES, seed=0, camera_position=(0.0, 0.0, 0.0),
                     *, grid=None, probabilities=None, max_tilt: float = MAX_TILT,
-                    threshold: float = 0.5) -> list:
+                    threshold: float = 0.5, table=None) -> list:
     """Guarded moves over the far side of the object as the completion sees it.
 
     Parameters
@@ -140,6 +140,12 @@ def candidate_moves(completion=None, n: int = N_CANDIDATES, seed=0, camera_posit
         Largest angle between an approach and the line from the object to the camera.
     threshold : float
         Probability above which a voxel counts as the object.
+    table : (4,) float, optional
+        The plane of the table the object stands on, in the grid's frame: the approaches
+        then tilt about the line of sight made level
+        (:func:`visuotactile.sensing.guarded_touch.level_approach`) and each start is raised
+        until the open hand clears the table
+        (:func:`visuotactile.sensing.guarded_touch.raise_above_table`).
 
     Returns
     -------
@@ -165,6 +171,8 @@ def candidate_moves(completion=None, n: int = N_CANDIDATES, seed=0, camera_posit
         raise InputError(f"the camera at {camera.tolist()} is inside the completion's bounding "
                          f"sphere (radius {radius:.3f} m); moves need it outside")
     towards /= dist
+    if table is not None:
+        towards = level_approach(towards, table)
     axis_frame = palm_pose_from_approach(center, towards)
     u1, u2 = axis_frame[:3, 0], axis_frame[:3, 1]
     rng = np.random.default_rng(seed)
@@ -190,11 +198,14 @@ def candidate_moves(completion=None, n: int = N_CANDIDATES, seed=0, camera_posit
     across = mid + ab * half                                     # (n, 2)
     start_at = (center + across[:, :1] * frames[:, :, 0] + across[:, 1:] * frames[:, :, 1]
                 - behind * d)
+    hand = BarrettHand() if table is not None else None
     out = []
     for i in range(n):
         start = np.eye(4)
         start[:3, :3] = frames[i]
         start[:3, 3] = start_at[i]
+        if table is not None:
+            start = raise_above_table(hand, start, float(spread[i]), table)
         out.append(GuardedMove(start, float(spread[i]), 2.0 * behind, float(roll[i])))
     return out
 

@@ -16,6 +16,13 @@ once per object in the object's own frame (only the camera's position changes be
 views), and the fingers close in steps of :data:`TOUCH_JOINT_STEP`, four times GraspIt!'s,
 each colliding step being bisected to the 0.2 mm contact threshold as before, so the
 contacts are as exact and only thin features narrower than one step can be missed.
+
+On a table (``table=``, the plane of :mod:`visuotactile.plane`) a robot cannot reach under
+the object: the line of sight of a camera looking down at it comes from below the table
+top on the far side.  The moves then approach horizontally, along the line of sight
+projected on the table, each start raised until the open hand clears the table top by
+:data:`TABLE_CLEARANCE`, and the hand stops on the table as on the object (a finger closing
+onto the table top stops there); only the contacts on the object are kept.
 """
 from __future__ import annotations
 
@@ -24,12 +31,15 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..errors import InputError
+from ..hand.clearance import hand_clearance
 from ..hand.collision import ObjectCollider
 from ..hand.kinematics import HandConfig, palm_pose_from_approach
 from ..hand.motion import approach_to_contact, auto_grasp
+from ..plane import check_plane, table_slab
 
 __all__ = ["guarded_touch", "guarded_moves", "random_moves", "execute_move", "GuardedMove",
-           "MoveResult", "N_MOVES", "TOUCH_JOINT_STEP"]
+           "MoveResult", "N_MOVES", "TOUCH_JOINT_STEP", "TABLE_CLEARANCE", "table_obstacles",
+           "level_approach", "raise_above_table"]
 
 #: guarded moves per object in the paper's live experiments
 N_MOVES = 6
@@ -45,6 +55,8 @@ _BACK_OFF_TRIES = 3
 #: a contact farther than this from the object's surface is dropped, metres: the extreme
 #: points of a flat palm's contact patch on a curved surface can lie off the surface
 MAX_CONTACT_GAP = 0.001
+#: how far above the table top the open hand starts a move, metres
+TABLE_CLEARANCE = 0.005
 
 
 @dataclass(frozen=True, eq=False)
@@ -117,12 +129,89 @@ class MoveResult:
     config: HandConfig | None = None
 
 
-def random_moves(collider: ObjectCollider, camera_position, n_moves: int, rng) -> list:
+def level_approach(towards, table) -> np.ndarray:
+    """A unit approach along the table: ``towards`` projected on the table's plane.
+
+    Parameters
+    ----------
+    towards : (3,) float
+        The wanted direction (e.g. from the object to the camera).
+    table : (4,) float
+        The table plane (:func:`visuotactile.plane.check_plane`).
+
+    Returns
+    -------
+    (3,) float
+        Unit and level; for a ``towards`` straight up or down, any level direction.
+    """
+    up = check_plane(table)[:3]
+    d = np.asarray(towards, dtype=np.float64).reshape(3)
+    d = d - float(d @ up) * up
+    if np.linalg.norm(d) < 1e-9:
+        d = np.cross(up, [1.0, 0.0, 0.0] if abs(up[0]) < 0.9 else [0.0, 1.0, 0.0])
+    return d / np.linalg.norm(d)
+
+
+def raise_above_table(hand, start, spread: float, table,
+                      clearance: float = TABLE_CLEARANCE) -> np.ndarray:
+    """The start pose moved straight up until the open hand clears the table top.
+
+    Parameters
+    ----------
+    hand : visuotactile.hand.BarrettHand
+    start : (4, 4) float
+        Palm pose, the table's frame.
+    spread : float
+        Finger spread of the open hand, radians.
+    table : (4,) float
+        The table plane.
+    clearance : float
+        Least height of the open hand above the table, metres.
+
+    Returns
+    -------
+    (4, 4) float
+        ``start`` if already clear, else raised by the shortfall (the hand's height is
+        linear in a vertical translation, so one step is exact).
+    """
+    plane = check_plane(table)
+    start = np.array(start, dtype=np.float64)
+    short = clearance - hand_clearance(hand, start, HandConfig(spread=spread), plane)
+    if short > 0:
+        start[:3, 3] += short * plane[:3]
+    return start
+
+
+def table_obstacles(collider: ObjectCollider, table) -> ObjectCollider:
+    """The object and the table top together, for the hand to stop on both.
+
+    Parameters
+    ----------
+    collider : ObjectCollider
+        The object.
+    table : (4,) float
+        The table plane in the collider's frame.
+
+    Returns
+    -------
+    ObjectCollider
+        Of the object's mesh and a table slab under it (:func:`visuotactile.plane.table_slab`).
+    """
+    import trimesh
+
+    slab = table_slab(check_plane(table), collider.center)
+    return ObjectCollider(trimesh.util.concatenate([collider.mesh, slab]), collider.hand)
+
+
+def random_moves(collider: ObjectCollider, camera_position, n_moves: int, rng,
+                 table=None) -> list:
     """The paper's random guarded moves behind an object (not yet executed).
 
     Each move approaches along the camera's line of sight (from the far side towards the
     camera), its axis offset uniformly over :data:`_SPREAD_FRACTION` of the object's extent
-    across that line, with a uniform roll in [0, pi) and spread in [0, pi/2].
+    across that line, with a uniform roll in [0, pi) and spread in [0, pi/2].  On a table
+    the approach is the line of sight made level (:func:`level_approach`) and each start is
+    raised until the open hand clears the table (:func:`raise_above_table`).
 
     Parameters
     ----------
@@ -133,6 +222,8 @@ def random_moves(collider: ObjectCollider, camera_position, n_moves: int, rng) -
     n_moves : int
     rng : numpy.random.Generator
         Draws, per move: the two offsets, the roll, the spread.
+    table : (4,) float, optional
+        The table plane the object stands on, in the collider's frame.
 
     Returns
     -------
@@ -149,6 +240,8 @@ def random_moves(collider: ObjectCollider, camera_position, n_moves: int, rng) -
                          f"(radius {collider.radius:.3f} m around {center.round(3).tolist()}); "
                          f"guarded moves need it outside")
     towards /= dist
+    if table is not None:
+        towards = level_approach(towards, table)
     # the plane of the hand's approach axes, and the object's extent in it
     frame = palm_pose_from_approach(center, towards)
     e1, e2 = frame[:3, 0], frame[:3, 1]
@@ -165,13 +258,16 @@ def random_moves(collider: ObjectCollider, camera_position, n_moves: int, rng) -
         spread = rng.uniform(0.0, np.pi / 2.0)
         start_at = center + (mid1 + a * half1) * e1 + (mid2 + b * half2) * e2 - behind * towards
         start = palm_pose_from_approach(start_at, towards, roll)
+        if table is not None:
+            start = raise_above_table(collider.hand, start, spread, table)
         travel = float(np.dot(center - start_at, towards)) + behind
         out.append(GuardedMove(start, float(spread), travel, float(roll)))
     return out
 
 
 def execute_move(collider: ObjectCollider, move: GuardedMove,
-                 joint_step: float = TOUCH_JOINT_STEP) -> MoveResult:
+                 joint_step: float = TOUCH_JOINT_STEP,
+                 obstacles: ObjectCollider | None = None) -> MoveResult:
     """Execute one guarded move on an object: approach to contact, then close the fingers.
 
     A start that already touches the object (a wide hand behind a long object) would
@@ -185,28 +281,32 @@ def execute_move(collider: ObjectCollider, move: GuardedMove,
     move : GuardedMove
     joint_step : float
         Finger closing step, radians (module docstring).
+    obstacles : ObjectCollider, optional
+        What the hand stops on, if more than the object (the object and its table,
+        :func:`table_obstacles`); the contacts kept are those on ``collider``'s object.
 
     Returns
     -------
     MoveResult
     """
+    stops = collider if obstacles is None else obstacles
     open_hand = HandConfig(spread=move.spread)
     local = collider.hand.link_poses(open_hand)
     start = np.array(move.start, dtype=np.float64)
     axis = start[:3, 2].copy()
     travel = float(move.travel)
     for _ in range(_BACK_OFF_TRIES):
-        if not collider.any_collision(start @ local):
+        if not stops.any_collision(start @ local):
             break
         start[:3, 3] = start[:3, 3] - _STANDOFF * axis
         travel += _STANDOFF
     else:
         return MoveResult(np.zeros((0, 3)), False)
-    pose, touched = approach_to_contact(collider, start, open_hand, max_distance=travel)
+    pose, touched = approach_to_contact(stops, start, open_hand, max_distance=travel)
     if not touched:
         return MoveResult(np.zeros((0, 3)), False, pose, open_hand)
-    config = auto_grasp(collider, pose, open_hand, breakaway=False, step=joint_step)
-    found = collider.contacts(collider.hand.link_poses(config, pose)).points
+    config = auto_grasp(stops, pose, open_hand, breakaway=False, step=joint_step)
+    found = stops.contacts(collider.hand.link_poses(config, pose)).points
     if len(found):
         found = found[collider.surface_distance(found) <= MAX_CONTACT_GAP]
     return MoveResult(np.asarray(found, dtype=np.float64).reshape(-1, 3), True, pose, config)
@@ -214,7 +314,8 @@ def execute_move(collider: ObjectCollider, move: GuardedMove,
 
 def guarded_moves(mesh, camera_position=(0.0, 0.0, 0.0), n_moves: int = N_MOVES, seed=0,
                   collider: ObjectCollider | None = None,
-                  joint_step: float = TOUCH_JOINT_STEP) -> tuple[np.ndarray, np.ndarray]:
+                  joint_step: float = TOUCH_JOINT_STEP,
+                  table=None) -> tuple[np.ndarray, np.ndarray]:
     """Contact points of guarded moves behind an object, and the move that made each.
 
     The moves of :func:`random_moves`, each executed by :func:`execute_move`.
@@ -234,6 +335,9 @@ def guarded_moves(mesh, camera_position=(0.0, 0.0, 0.0), n_moves: int = N_MOVES,
         depend on the camera).
     joint_step : float
         Finger closing step, radians (module docstring).
+    table : (4,) float, optional
+        The plane of the table the object stands on, in the mesh's frame: moves are level
+        and start above it, and the hand stops on it (module docstring).
 
     Returns
     -------
@@ -247,9 +351,11 @@ def guarded_moves(mesh, camera_position=(0.0, 0.0, 0.0), n_moves: int = N_MOVES,
         raise InputError(f"the number of guarded moves must be >= 0; got n_moves={n_moves}")
     collider = collider if collider is not None else ObjectCollider(mesh)
     rng = np.random.default_rng(seed)
+    plans = random_moves(collider, camera_position, int(n_moves), rng, table=table)
+    stops = table_obstacles(collider, table) if table is not None and plans else None
     points, moves = [], []
-    for move, plan in enumerate(random_moves(collider, camera_position, int(n_moves), rng)):
-        done = execute_move(collider, plan, joint_step)
+    for move, plan in enumerate(plans):
+        done = execute_move(collider, plan, joint_step, obstacles=stops)
         if not done.touched:
             continue
         points.append(done.points)
