@@ -19,6 +19,8 @@ stable_pose`), a camera 0.5 to 1.2 m away looks down at it at 30 to 45 degrees
 (:func:`visuotactile.tabletop.camera_looking_at`), the depth is rendered from the object
 alone in the camera frame, the planner knows the table (the true plane: a robot knows its
 table from its camera's calibrated pose) and drops grasps whose hand would enter it, the
+networks' surfaces are bounded by it as ``grasp plan --table auto`` bounds them (nothing of
+the object inside the table), the hand's guarded moves stay above it, the
 execution on the truth stops on the table top, and the lift starts with the object standing
 on the table under world gravity (:mod:`visuotactile.grasping.lift`).  ``floating`` is the
 paper's protocol: the object in one of 726 orientations 1 m in front of a level camera,
@@ -643,6 +645,7 @@ def _grasp_object(oi, name, mesh, views, seed, sensing, methods, n_execute, n_di
     """The cases of every view and method of one object (a task of :func:`evaluate_grasps`,
     whose arguments these are); ``on_view`` is called with them after each view."""
     from ..completion import complete
+    from ..completion.command import NETWORK_METHODS
     from ..simulation import ObjectScene, simulate_views
     from .mass import object_mass
     from .table import plane_from_camera_pose, table_slab
@@ -689,13 +692,17 @@ def _grasp_object(oi, name, mesh, views, seed, sensing, methods, n_execute, n_di
                 # a network's confidence
                 c, elapsed, shape = None, 0.0, view.truth_mesh
             else:
+                # the networks know the table, as 'grasp plan --table auto' tells them: nothing
+                # of the object lies inside it
+                options = {} if table is None or method not in NETWORK_METHODS else \
+                    {"surface_options": {"support_plane": table}}
                 t0 = time.perf_counter()
-                c = complete(obs.depth, touches, method=method)
+                c = complete(obs.depth, touches, method=method, **options)
                 elapsed = time.perf_counter() - t0
                 if touch_policy not in (None, "random") and touches is not None \
                         and c.probabilities is not None:
                     c, touches, policy = _explored(view, scene, touch_policy, sensing, method,
-                                                   seed)
+                                                   seed, options)
                 shape, elapsed = c.mesh, float(c.timings.get("total", elapsed))
             row = {"mesh": name, "view": view.view, "method": method, "split": split,
                    "time_s": elapsed, "mass_kg": mass, "mass_source": mass_source}
@@ -714,14 +721,14 @@ def _grasp_object(oi, name, mesh, views, seed, sensing, methods, n_execute, n_di
     return cases
 
 
-def _explored(view, scene, policy, sensing, method, seed) -> tuple:
+def _explored(view, scene, policy, sensing, method, seed, options=None) -> tuple:
     """The completion after the view's guarded moves, chosen by ``policy`` and made on the
-    true object (:func:`visuotactile.completion.active_touch.explore_view`): the
-    completion, its contacts and the policy."""
+    true object (:func:`visuotactile.completion.active_touch.explore_view`; ``options`` are
+    the method's): the completion, its contacts and the policy."""
     from ..completion.active_touch import explore_view
 
     last = explore_view(view, scene, policy, sensing.moves[1], method=method, seed=seed,
-                        contact_error=sensing.contact_error)[-1]
+                        contact_error=sensing.contact_error, method_options=options)[-1]
     return last.completion, last.tactile, policy
 
 
