@@ -9,7 +9,8 @@ MODULES = ["visuotactile.simulation", "visuotactile.depth_image", "visuotactile.
            "visuotactile.sensing.guarded_touch", "visuotactile.sensing.active", "visuotactile.rosbag",
            "visuotactile.models.device", "visuotactile.completion.noise",
            "visuotactile.grasping.statistics", "visuotactile.grasping.plan",
-           "visuotactile.grasping.ranking", "visuotactile.grasping.table", "visuotactile.metrics"]
+           "visuotactile.grasping.ranking", "visuotactile.grasping.table", "visuotactile.metrics",
+           "visuotactile.plane", "visuotactile.hand.clearance"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -142,3 +142,41 @@ def test_a_part_standing_over_another_is_the_same_object():
     lid = slice(n0, n0 + len(dome) + len(knob))
     assert seg.object_mask[lid].mean() > 0.99 and not seg.object_mask[-len(can):].any()
     assert len(seg.occluders) == len(pts) - seg.object_mask.sum()
+
+
+def test_next_move_of_a_scene_starts_above_the_table_in_the_world(scene, tmp_path, capsys):
+    """A robot's active-touch step: complete a table scene, get the guarded move to make."""
+    from visuotactile.hand import BarrettHand, HandConfig
+    from visuotactile.hand.clearance import hand_clearance
+
+    paths = write_table_scene(scene, tmp_path / "scene")
+    common = ["complete", "--depth-image", str(paths["depth.png"]), "--intrinsics",
+              str(paths["intrinsics.json"]), "--scene", "--camera-pose",
+              str(paths["camera_pose.txt"]), "--frame", "world"]
+    out, move_file = tmp_path / "can.ply", tmp_path / "next.json"
+    assert main(common + ["--out", str(out), "--next-move", str(move_file),
+                          "--candidates", "32"]) == 0
+    got = json.loads(move_file.read_text())
+    assert got["frame"] == "world" and got["policy"] == "uncertainty"
+    assert got["candidates"] == 32 and got["touches"] == 0 and got["score"] > 0
+    start = np.array(got["move"]["start_pose"])
+    # the world's table top is z = 0: the open hand starts above it, on the object's far
+    # side from the camera, and moves towards the camera's side
+    floor = np.array([0.0, 0.0, 1.0, 0.0])
+    clear = hand_clearance(BarrettHand(), start, HandConfig(spread=got["move"]["spread_rad"]),
+                           floor)
+    assert clear > 0.0
+    obj = scene.object_mesh.bounds.mean(axis=0)
+    camera = scene.camera_pose[:3, 3]
+    away = (obj - camera)[:2] / np.linalg.norm((obj - camera)[:2])
+    assert float((start[:2, 3] - obj[:2]) @ away) > 0.0           # behind the object
+    assert float(np.array(got["move"]["direction"])[:2] @ away) < 0.0  # towards the camera
+    # the table plane it used is the scene's, in the camera frame
+    assert got["table"] is not None and len(got["table"]) == 4
+    # bad combinations are one line, exit 2
+    capsys.readouterr()
+    assert main(common + ["--out", str(out), "--next-move", str(tmp_path / "m.json"),
+                          "--method", "convex-hull"]) == 2
+    assert "network" in capsys.readouterr().err
+    assert main(common + ["--out", str(tmp_path / "b.ply"), "--candidates", "8"]) == 2
+    assert "goes with --next-move" in capsys.readouterr().err

@@ -224,6 +224,18 @@ def _add_complete(sub) -> None:
     p.add_argument("--html", default=None, metavar="PAGE.html",
                    help="also write an offline 3D page of the depth cloud, the touches and "
                         "the completion (plotly.js embedded)")
+    p.add_argument("--next-move", default=None, metavar="MOVE.json",
+                   help="network methods: also write the guarded move to make next (active "
+                        "touch: start pose, approach, spread, travel; above the table with "
+                        "--scene; in --frame's frame)")
+    p.add_argument("--move-policy", choices=["uncertainty", "candidates"],
+                   default="uncertainty",
+                   help="with --next-move: the candidate expected to test the most of what the "
+                        "completion is unsure of (default), or a random one of them")
+    p.add_argument("--candidates", type=int, default=64, metavar="N",
+                   help="with --next-move: candidate moves weighed (default 64)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="with --next-move: seeds the candidates (default 0)")
     p.set_defaults(func=_dispatch("completion.command"))
 
 

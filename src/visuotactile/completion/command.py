@@ -187,6 +187,63 @@ def _page(depth, tactile, result, args, pose) -> str:
                      frame="world" if world else "camera")
 
 
+def _check_move_flags(args, move_out) -> None:
+    """``--next-move`` needs a network's probabilities; its options need ``--next-move``."""
+    if move_out is None:
+        for flag, default in (("move_policy", "uncertainty"), ("candidates", 64)):
+            if getattr(args, flag, default) != default:
+                raise InputError(f"--{flag.replace('_', '-')} goes with --next-move")
+        return
+    if Path(move_out).suffix.lower() != ".json":
+        raise InputError(f"--next-move {move_out}: expected a .json file")
+    if args.method not in NETWORK_METHODS:
+        raise InputError(f"--next-move weighs the occupancy probabilities of a network "
+                         f"({', '.join(NETWORK_METHODS)}); method {args.method!r} has none")
+    if int(getattr(args, "candidates", 64)) < 1:
+        raise InputError(f"--candidates must be >= 1; got {args.candidates}")
+
+
+def next_move_report(result, tactile, args, table=None, pose=None) -> dict:
+    """The ``--next-move`` JSON: the guarded move to make next after this completion.
+
+    Parameters
+    ----------
+    result : Completion
+        A network's (it has probabilities), camera frame.
+    tactile : (K, 3) float or None
+        The contacts made so far, camera frame.
+    args : argparse.Namespace
+        ``move_policy``, ``candidates``, ``seed`` and ``frame`` are read from it.
+    table : (4,) float, optional
+        The table plane (camera frame) of a ``--scene``: the move starts above it.
+    pose : (4, 4) float, optional
+        Camera to world, for ``--frame world``.
+
+    Returns
+    -------
+    dict
+        ``move`` (:meth:`visuotactile.sensing.guarded_touch.GuardedMove.to_dict`), ``frame``,
+        ``policy``, ``score``, ``candidates``, ``touches``, ``table`` (camera frame, or
+        null) and ``choose_s``.
+    """
+    import time
+
+    from ..sensing.active import next_move
+
+    t0 = time.perf_counter()
+    move, score = next_move(result, tactile, policy=args.move_policy,
+                            n_candidates=args.candidates, seed=args.seed, table=table)
+    elapsed = time.perf_counter() - t0
+    frame = getattr(args, "frame", "camera")
+    if frame == "world":
+        move = move.transformed(pose)
+    return {"frame": frame, "policy": args.move_policy, "move": move.to_dict(),
+            "score": score, "candidates": int(args.candidates),
+            "touches": 0 if tactile is None else int(len(tactile)),
+            "table": None if table is None else [float(v) for v in table],
+            "choose_s": elapsed}
+
+
 def run_cli(args) -> int:
     """Run ``visuotactile complete`` (flags: see :mod:`visuotactile.cli`).
 
@@ -205,7 +262,10 @@ def run_cli(args) -> int:
         check_page_path(page)
     image = getattr(args, "depth_image", None)
     bag = getattr(args, "bag", None)
-    io.check_outputs({"--out": out, "--report": args.report, "--html": page},
+    move_out = getattr(args, "next_move", None)
+    _check_move_flags(args, move_out)
+    io.check_outputs({"--out": out, "--report": args.report, "--html": page,
+                      "--next-move": move_out},
                      {"--depth": args.depth, "--depth-image": image, "--bag": bag,
                       "--intrinsics": getattr(args, "intrinsics", None),
                       "--mask": getattr(args, "mask", None), "--tactile": args.tactile,
@@ -280,7 +340,11 @@ def run_cli(args) -> int:
         result.mesh.apply_transform(pose)
     # the page is made before anything is written, so that its failure leaves nothing
     text = None if page is None else _page(depth, tactile, result, args, pose)
+    move = None if move_out is None else next_move_report(
+        result, tactile, args, None if scene is None else scene.plane, pose)
     io.write_mesh(out, result.mesh)
+    if move is not None:
+        io.write_json_atomic(move_out, move)
     if args.report is not None:
         with io.atomic_write(args.report, "w") as f:
             json.dump(report(result, args, reading), f, indent=2)

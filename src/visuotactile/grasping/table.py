@@ -19,6 +19,15 @@ execution on the true object (an obstacle the hand stops on) and for the MuJoCo 
 The plane's geometry (its equation, heights, the table's box) is :mod:`visuotactile.plane`;
 the hand's height above it is :func:`visuotactile.hand.clearance.hand_clearance`, in closed
 form.  Both are re-exported here.
+
+>>> import numpy as np
+>>> from visuotactile.tabletop import camera_looking_at
+>>> cam = camera_looking_at([0.0, 0.0, 0.05], 0.8, np.radians(40.0), 0.0)
+>>> plane = plane_from_camera_pose(cam)            # the table z = 0, in the camera frame
+>>> bool(abs(plane_height(plane, [[0.0, 0.0, 0.8]])[0] - 0.05) < 1e-9)   # the target, 5 cm up
+True
+>>> (gravity_from_plane(plane).round(2) + 0.0).tolist()  # down, for a camera looking down 40 deg
+[0.0, 7.51, 6.31]
 """
 from __future__ import annotations
 

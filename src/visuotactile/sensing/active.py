@@ -38,6 +38,8 @@ the hand instead of single points:
   candidate; the simulation loop gives ``random`` the paper's own moves instead).  The
   ``oracle`` (greedy on the true Jaccard gain) needs the true object and lives with the
   simulation loop, in :mod:`visuotactile.completion.active_touch`.
+* :func:`next_move` is the two together for a real robot: the move to make next after a
+  completion (``visuotactile complete --next-move``), above the table when it is known.
 
 This module sees only arrays (a grid, probabilities, entropies) or any object carrying
 them (``grid``, ``probabilities``, ``uncertainty``, e.g. a
@@ -56,10 +58,12 @@ from .guarded_touch import GuardedMove, level_approach, raise_above_table
 
 __all__ = ["POLICIES", "SCORES", "N_CANDIDATES", "MAX_TILT", "LOOKAHEAD", "MoveScores",
            "candidate_moves", "hand_sample_points", "finger_closing_points", "contact_value",
-           "score_moves", "choose_move", "check_policy"]
+           "score_moves", "choose_move", "check_policy", "next_move", "ROBOT_POLICIES"]
 
 #: the touch policies; ``oracle`` needs the true object (the simulation loop's)
 POLICIES = ("random", "candidates", "uncertainty", "oracle")
+#: the policies a real robot can follow (no true object): :func:`next_move`'s
+ROBOT_POLICIES = ("uncertainty", "candidates")
 #: the move scores of :func:`score_moves`
 SCORES = ("swept", "contact")
 #: voxels beyond a contact, towards the camera, whose entropy the contact informs (the
@@ -615,3 +619,61 @@ def choose_move(policy: str, moves, completion=None, seed=0, touched=None, **opt
                          "visuotactile.completion.active_touch.explore_view")
     scores = score_moves(moves, completion, touched=touched, **options)
     return int(np.argmax(scores.score)), scores
+
+
+def next_move(completion, touched=None, policy: str = "uncertainty",
+              n_candidates: int = N_CANDIDATES, seed=0, table=None,
+              camera_position=(0.0, 0.0, 0.0), **options):
+    """The guarded move a robot should make next, from a completion alone.
+
+    The candidates of :func:`candidate_moves` (above the table when ``table`` is given)
+    and the pick of :func:`choose_move`: what a real robot executes, adds the contacts it
+    felt to its touches, and completes again.
+
+    Parameters
+    ----------
+    completion : object with ``grid``, ``probabilities`` (and ``uncertainty``)
+        E.g. a :class:`visuotactile.completion.Completion` of a network method.
+    touched : (K, 3) float, optional
+        Contacts made so far, the completion's frame.
+    policy : {"uncertainty", "candidates"}
+        :data:`ROBOT_POLICIES`.
+    n_candidates : int
+        Candidate moves drawn.
+    seed : int or numpy.random.Generator
+        Seeds the candidates (and the pick of ``candidates``).
+    table : (4,) float, optional
+        The plane of the table the object stands on, the completion's frame.
+    camera_position : (3,) float
+        In the completion's frame: the optical frame's origin by default.
+    **options
+        Further keywords of :func:`score_moves` (``score_kind``, ``lookahead``, ``fingers``).
+
+    Returns
+    -------
+    move : GuardedMove
+        In the completion's frame.
+    score : float or None
+        Its score (``uncertainty``), None for ``candidates``.
+
+    Examples
+    --------
+    >>> from visuotactile.grid import VoxelGrid
+    >>> grid = VoxelGrid(center=np.array([0.0, 0.0, 1.0]), voxel_size=0.003)
+    >>> p = np.zeros(grid.shape, np.float32); p[8:32, 8:32, 10:30] = 0.7
+    >>> move, score = next_move(None, grid=grid, probabilities=p, n_candidates=16)
+    >>> bool(move.direction[2] < 0 and move.position[2] > 1.0)   # from behind, towards the camera
+    True
+    """
+    if policy not in ROBOT_POLICIES:
+        raise InputError(f"a robot's next move is chosen by one of {', '.join(ROBOT_POLICIES)}; "
+                         f"got {policy!r}")
+    arrays = {k: options.pop(k) for k in ("grid", "probabilities", "uncertainty")
+              if k in options}
+    rng = np.random.default_rng(seed)
+    moves = candidate_moves(completion, int(n_candidates), seed=rng,
+                            camera_position=camera_position, table=table,
+                            **{k: v for k, v in arrays.items() if k != "uncertainty"})
+    i, scores = choose_move(policy, moves, completion, seed=rng, touched=touched,
+                            camera_position=camera_position, **arrays, **options)
+    return moves[i], None if scores is None else float(scores.score[i])
