@@ -113,6 +113,32 @@ def test_the_network_methods_complete_with_the_shipped_networks(client, view, tm
     assert report["uncertainty"] is not None and report["precision"] == "fp32"
 
 
+def test_next_move_is_the_command_lines(client, view, tmp_path):
+    """A robot's active-touch step over the network: the move comes back in the report."""
+    from types import SimpleNamespace
+
+    from visuotactile.completion.command import next_move_report
+
+    body = cloud_bytes(view[0], ".npy", tmp_path)
+    r = client.post("/complete?method=cnn&next_move=true&candidates=16", content=body,
+                    headers={"content-type": "application/x-npy"})
+    move = check_mesh(r)["next_move"]
+    assert move["frame"] == "camera" and move["candidates"] == 16 and move["touches"] == 0
+    direct = next_move_report(complete(view[0], method="cnn"), None, SimpleNamespace(
+        move_policy="uncertainty", candidates=16, seed=0, frame="camera"))
+    np.testing.assert_allclose(move["move"]["start_pose"], direct["move"]["start_pose"],
+                               atol=1e-9)
+    assert move["move"]["start_pose"][2][3] > 1.0            # behind the ball, from the camera
+    assert move["move"]["direction"][2] < 0.0                # moving towards the camera
+    for query, words in (("method=partial&next_move=true", "network"),
+                         ("method=cnn&candidates=8", "goes with next_move"),
+                         ("method=cnn&next_move=true&candidates=0", "from 1 to"),
+                         ("method=cnn&next_move=maybe", "true or false")):
+        bad = client.post(f"/complete?{query}", content=body,
+                          headers={"content-type": "application/x-npy"})
+        assert bad.status_code == 400 and words in bad.json()["error"], (query, bad.text)
+
+
 def test_multipart_depth_and_touches(client, view, tmp_path):
     files = {"depth": ("view.pcd", cloud_bytes(view[0], ".pcd", tmp_path)),
              "tactile": ("touch.xyz", cloud_bytes(view[1], ".xyz", tmp_path))}

@@ -12,7 +12,9 @@ per method, its network loaded once, and answers:
     ``multipart/form-data`` with a ``depth`` cloud file and an optional ``tactile`` one, or
     a ``depth_image`` (PNG, NPY, TIFF), its ``intrinsics`` (JSON or a ROS CameraInfo YAML)
     and an optional ``mask``. Query options: ``symmetric=true`` (network methods),
-    ``depth_scale`` (a depth image's metres per unit). The answer is the mesh file (PLY,
+    ``depth_scale`` (a depth image's metres per unit), ``next_move=true`` (network methods;
+    ``candidates=N``): the report's ``next_move`` is the guarded move to make next, as
+    ``visuotactile complete --next-move`` writes it (camera frame). The answer is the mesh file (PLY,
     OBJ, STL, OFF or GLB by ``format``) with the report of ``visuotactile complete
     --report`` (grid, mesh, timings, warnings) as compact JSON in the ``X-Report`` header;
     its mesh's ``watertight`` and ``volume_m3`` are left out (null) unless
@@ -76,7 +78,10 @@ PART_CONTENT_TYPES = {**CLOUD_CONTENT_TYPES, "image/png": "png", "image/tiff": "
 MESH_CONTENT_TYPES = {"ply": "application/x-ply", "obj": "model/obj", "stl": "model/stl",
                       "off": "application/x-off", "glb": "model/gltf-binary"}
 #: the query parameters of ``POST /complete``
-QUERY_PARAMETERS = ("method", "format", "cloud_format", "symmetric", "depth_scale", "report")
+QUERY_PARAMETERS = ("method", "format", "cloud_format", "symmetric", "depth_scale", "report",
+                    "next_move", "candidates")
+#: most candidate moves ``?candidates=`` may ask to be weighed
+MAX_CANDIDATES = 1024
 #: ``?report=``: the report without (default) or with the mesh's watertight and volume checks
 REPORTS = ("summary", "full")
 #: the parts of a multipart ``POST /complete``
@@ -170,6 +175,8 @@ class Query:
     depth_scale: Optional[float] = None
     report: str = "summary"
     options: dict = field(default_factory=dict)
+    next_move: bool = False
+    candidates: int = 64
 
 
 _TRUE, _FALSE = ("1", "true", "yes", "on"), ("0", "false", "no", "off")
@@ -231,8 +238,27 @@ def parse_query(params, methods, network_methods) -> Query:
     report = params.get("report", "summary")
     if report not in REPORTS:
         raise ServiceError(f"unknown report {report!r}; expected one of {', '.join(REPORTS)}")
+    text = params.get("next_move", "false").lower()
+    if text not in _TRUE + _FALSE:
+        raise ServiceError(f"next_move must be true or false; got {params['next_move']!r}")
+    next_move = text in _TRUE
+    if next_move and method not in network_methods:
+        raise ServiceError(f"next_move weighs a network's occupancy probabilities "
+                           f"({', '.join(network_methods)}); method {method!r} has none")
+    candidates = 64
+    if "candidates" in params:
+        if not next_move:
+            raise ServiceError("candidates goes with next_move=true")
+        try:
+            candidates = int(params["candidates"])
+        except ValueError:
+            candidates = 0
+        if not 1 <= candidates <= MAX_CANDIDATES:
+            raise ServiceError(f"candidates must be a whole number from 1 to {MAX_CANDIDATES}; "
+                               f"got {params['candidates']!r}")
     options = {"symmetric": True} if symmetric else {}
-    return Query(method, fmt, cloud_format, symmetric, depth_scale, report, options)
+    return Query(method, fmt, cloud_format, symmetric, depth_scale, report, options,
+                 next_move, candidates)
 
 
 def _media_type(content_type: Optional[str]) -> str:
@@ -391,6 +417,11 @@ def make_report(result, view: View, query: Query, precision: str, served: dict) 
                            precision=precision, out=None)
     rep = report(result, args, mesh_checks=query.report == "full")
     rep.pop("out", None)
+    if query.next_move:
+        # the guarded move to make next (visuotactile complete --next-move), camera frame
+        from .completion.command import next_move_report
+        rep["next_move"] = next_move_report(result, view.tactile, SimpleNamespace(
+            move_policy="uncertainty", candidates=query.candidates, seed=0, frame="camera"))
     rep["served"] = dict(served)
     return rep
 
