@@ -475,6 +475,10 @@ def _add_explore(sub) -> None:
                    help="candidate moves weighed per touch (default 64)")
     p.add_argument("--contact-error", type=float, default=0.003, metavar="METRES",
                    help="the hand's contact-localisation error, per axis (default 0.003)")
+    p.add_argument("--setup", choices=["floating", "tabletop"], default="floating",
+                   help="floating: the paper's view, the object 1 m in front of a level camera "
+                        "(default); tabletop: the object standing on a table, a camera looking "
+                        "down at it, the moves above the table")
     p.add_argument("--seed", type=int, default=0, help="seed of the view, candidates and errors")
     p.add_argument("--out", required=True, help="folder for the meshes, explore.json, "
                                                 "explore.png and explore.html")

@@ -107,6 +107,28 @@ def test_explore_and_evaluate_with_policies(tmp_path):
     assert "per touch policy" in (tmp_path / "r.md").read_text()
 
 
+def test_explore_on_a_table_moves_above_it(tmp_path):
+    from visuotactile.hand import BarrettHand, HandConfig
+    from visuotactile.hand.clearance import hand_clearance
+    from visuotactile.plane import plane_height
+
+    mesh = tmp_path / "box.stl"
+    trimesh.creation.box((0.06, 0.09, 0.05)).export(mesh)
+    out = tmp_path / "t"
+    assert main(["explore", "--mesh", str(mesh), "--moves", "2", "--out", str(out),
+                 "--candidates", "16", "--setup", "tabletop"]) == 0
+    rec = json.loads((out / "explore.json").read_text())
+    table = np.array(rec["config"]["table"])
+    assert rec["config"]["setup"] == "tabletop" and table.shape == (4,)
+    for step in rec["steps"][1:]:
+        start = np.array(step["move"]["start_pose"])
+        spread = step["move"]["spread_rad"]
+        assert hand_clearance(BarrettHand(), start, HandConfig(spread=spread), table) > 0.004
+    # nothing of the completion lies inside the table (the network knows it)
+    last = trimesh.load(out / "completion_02.ply")
+    assert plane_height(table, last.vertices).min() > -0.002
+
+
 def test_candidates_and_uncertainty_choose_from_the_same_first_candidates(box_view):
     from visuotactile.sensing.active import candidate_moves
 

@@ -9,6 +9,11 @@ robot would execute it, its contacts, the policy's score, the paper's measures a
 truth), ``explore.png`` (Jaccard against moves, the contacts of each move) and
 ``explore.html`` (the 3D page of :mod:`visuotactile.viewer`).  Everything is in the camera's
 optical frame, metres.
+
+``--setup tabletop`` stands the object on a table in a stable pose and looks down at it as
+the table-top grasp benchmark does (:func:`visuotactile.grasping.evaluate.tabletop_views`):
+the moves then stay above the table and stop on it, and the network's surface is bounded by
+it; the record gives the table's plane and the page shows it.
 """
 from __future__ import annotations
 
@@ -107,12 +112,21 @@ def run_cli(args) -> int:
         raise InputError(f"explore makes guarded moves of the hand: use --protocol hand or live; "
                          f"got {args.protocol}")
     scene = ObjectScene(name, mesh)
-    views = simulate_views(name, mesh, 1, seed=[args.seed, 0], sensing=sensing, scene=scene)
+    setup = getattr(args, "setup", "floating")
+    if setup == "tabletop":
+        from ..grasping.evaluate import tabletop_views
+        views = [v for v, _ in tabletop_views(name, mesh, 1, seed=[args.seed, 0],
+                                              sensing=sensing, scene=scene)]
+    else:
+        views = simulate_views(name, mesh, 1, seed=[args.seed, 0], sensing=sensing, scene=scene)
     if not views:
         raise InputError(f"no view of {mesh_path} passed the paper's filter (>= 100 depth voxels, "
                          ">= 80 % inside the truth); is it in metres?")
     view = views[0]
     options = {"model": args.model} if args.model else {}
+    if view.table is not None and args.method in ("cnn", "depth-cnn"):
+        # the network's surface knows the table, as on a robot that knows its table
+        options["surface_options"] = {"support_plane": view.table}
     t0 = time.perf_counter()
     steps = explore_view(view, scene, policy, k, method=args.method, method_options=options,
                          n_candidates=args.candidates, seed=args.seed,
@@ -145,12 +159,18 @@ def run_cli(args) -> int:
             layers.append(mesh_layer("hand", hand, "#888888"))
         panels.append(Panel(f"{s.moves} moves", tuple(layers), score=row["jaccard_80"],
                             score_name="Jaccard@80"))
-    panels.append(Panel("truth", (mesh_layer("truth", view.truth_mesh, COLORS["truth"]),)))
+    truth_layers = [mesh_layer("truth", view.truth_mesh, COLORS["truth"])]
+    if view.table is not None:
+        from ..plane import table_slab
+        truth_layers.append(mesh_layer("table", table_slab(view.table, view.truth_mesh.centroid,
+                                                           size=0.3), "#c8b89a"))
+    panels.append(Panel("truth", tuple(truth_layers)))
     paths = explore_paths(out)
     record = {"config": {"mesh": str(mesh_path), "policy": policy, "moves": k,
                          "method": args.method, "model": args.model, "protocol": args.protocol,
                          "candidates": args.candidates, "contact_error": args.contact_error,
-                         "seed": args.seed, "view": view.view,
+                         "seed": args.seed, "view": view.view, "setup": setup,
+                         "table": None if view.table is None else view.table.tolist(),
                          "wall_s": time.perf_counter() - t0},
               "frame": "camera optical frame (+z away from the camera), metres",
               "steps": rows}
