@@ -108,3 +108,31 @@ def test_views_are_the_same_whatever_the_touch_model():
     for va, vh in zip(a, h):
         np.testing.assert_array_equal(va.observation.depth, vh.observation.depth)
         assert va.touch_model == "algorithm1" and vh.touch_model == "hand"
+
+
+def test_grid_touches_keep_what_the_grid_holds():
+    from dataclasses import replace
+
+    from visuotactile.completion import complete
+    from visuotactile.sensing.observation import Observation
+    from visuotactile.simulation import grid_touches
+
+    view = simulate_view(ObjectScene("ball", OBJECTS["ball"]), (0.3, -0.2, 0.5), HAND,
+                         touch_seed=3)
+    inside = grid_touches(view)
+    # the grid is set by the visible half: some of the back's contacts lie beyond it
+    assert inside is not None and 0 < len(inside) <= len(view.observation.tactile)
+    lo, hi = view.grid.bounds
+    assert np.all((inside >= lo) & (inside <= hi))
+    far = view.grid.bounds[1] + 0.05                      # a contact the grid cannot hold
+    obs = view.observation
+    moved = replace(view, observation=Observation(obs.depth, np.vstack([obs.tactile, far]),
+                                                  obs.object_to_camera, obs.meta))
+    np.testing.assert_array_equal(grid_touches(moved), inside)
+    alone = replace(view, observation=Observation(obs.depth, far[None], obs.object_to_camera,
+                                                  obs.meta))
+    assert grid_touches(alone) is None
+    # complete() refuses touches that all lie off the grid; the benchmarks pass none instead
+    with pytest.raises(InputError, match="outside the depth cloud's grid"):
+        complete(obs.depth, far[None], method="convex-hull")
+    assert len(complete(obs.depth, grid_touches(alone), method="convex-hull").mesh.faces)

@@ -49,7 +49,7 @@ from .sensing.observation import Observation
 from .voxelize import WindingNumbers, solid_occupancy
 
 __all__ = ["SensingConfig", "SimulatedView", "ObjectScene", "simulate_view", "simulate_views",
-           "TOUCH_MODELS", "NOISE_MODELS", "MIN_DEPTH_VOXELS",
+           "TOUCH_MODELS", "NOISE_MODELS", "MIN_DEPTH_VOXELS", "grid_touches",
            "MIN_INSIDE_FRACTION", "PROTOCOLS", "protocol_sensing", "parse_range", "with_moves"]
 
 #: the paper's view filter: at least this many depth voxels ...
@@ -154,6 +154,21 @@ class SimulatedView:
     touch_model: str = "algorithm1"
     noise: str = "none"
     table: Optional[np.ndarray] = None   # (4,) plane the object stands on, camera frame
+
+
+def grid_touches(view: SimulatedView):
+    """The view's contacts that lie inside its grid, or None if there are none.
+
+    What a completion can take: a guarded move may also touch the object where the grid,
+    set by the depth cloud's extent, does not reach, and :func:`visuotactile.completion.
+    complete` refuses touches that all lie off the grid (for a user's data that is a frame
+    mistake; for a simulated view it is only a touch the grid cannot hold).
+    """
+    points = view.observation.tactile
+    if len(points):
+        _, inside = view.grid.points_to_indices(points, return_mask=True)
+        points = points[inside]
+    return points if len(points) else None
 
 
 def with_moves(view: SimulatedView, k: int) -> SimulatedView:

@@ -97,6 +97,25 @@ def test_on_a_table_candidates_tilt_about_the_level_line_and_start_above_it(two_
     assert min(clear) >= TABLE_CLEARANCE - 1e-9
 
 
+def test_what_lies_below_the_table_is_worth_nothing(two_hypotheses):
+    from visuotactile.sensing.active import score_moves
+
+    grid, p = two_hypotheses
+    moves = candidate_moves(grid=grid, probabilities=p, n=32, seed=4)
+    free = score_moves(moves, grid=grid, probabilities=p).score
+    # a table whose top is above the whole block (+y is down in the camera frame): the
+    # block lies inside it, so no move can learn anything there
+    top = float(grid.indices_to_points(np.argwhere(p > 0))[:, 1].min()) - 0.01
+    table = np.array([0.0, -1.0, 0.0, top])
+    assert free.max() > 0
+    np.testing.assert_allclose(score_moves(moves, grid=grid, probabilities=p,
+                                           table=table).score, 0.0, atol=1e-9)
+    # a table under the block changes nothing
+    under = np.array([0.0, -1.0, 0.0, top + 0.2])
+    np.testing.assert_allclose(score_moves(moves, grid=grid, probabilities=p,
+                                           table=under).score, free)
+
+
 def test_candidates_are_seeded(two_hypotheses):
     grid, p = two_hypotheses
     a = candidate_moves(grid=grid, probabilities=p, n=8, seed=5)

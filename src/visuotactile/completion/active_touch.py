@@ -207,8 +207,11 @@ def explore_view(view, scene, policy: str, n_moves: int, method: str = "cnn",
                 raise InputError(f"the uncertainty policy needs a method with occupancy "
                                  f"probabilities (cnn); {completion.method} has none")
             moves = candidate_moves(completion, n_candidates, seed=cand_seed, table=table)
+            scoring = dict(score_options or {})
+            if policy == "uncertainty" and table is not None:
+                scoring.setdefault("table", table)
             i, scores = choose_move(policy, moves, completion, seed=rng, touched=tactile,
-                                    **dict(score_options or {}))
+                                    **scoring)
             move = moves[i]
             score = None if scores is None else float(scores.score[i])
             chosen_s = time.perf_counter() - t0

@@ -22,7 +22,7 @@ import numpy as np
 from ..engine import check_engine, map_tasks
 from ..errors import InputError
 from ..io import check_outputs, write_json_atomic, write_text_atomic
-from ..simulation import (PROTOCOLS, SimulatedView, protocol_sensing, simulate_views,
+from ..simulation import (PROTOCOLS, SimulatedView, grid_touches, protocol_sensing, simulate_views,
                           with_moves)
 
 __all__ = ["SimulatedView", "simulate_views", "score_completion", "evaluate_objects",
@@ -256,7 +256,7 @@ def _evaluate_object(oi, name, mesh, views, seed, sensing, levels, methods, meth
                 if key in done:
                     cases.append(done[key])
                     continue
-                touches = None if method == "depth-cnn" else obs.tactile
+                touches = None if method == "depth-cnn" else grid_touches(view)
                 c = complete(obs.depth, touches, method=method,
                              **method_options.get(method, {}))
                 if k == 0:
@@ -266,7 +266,7 @@ def _evaluate_object(oi, name, mesh, views, seed, sensing, levels, methods, meth
                     row["moves"] = k
                 if policies:
                     row["touch_policy"] = "random"
-                    row["contacts"] = int(len(obs.tactile)) if touches is not None else 0
+                    row["contacts"] = int(len(obs.tactile)) if method != "depth-cnn" else 0
                 row.update(score_completion(c, view, seed=seed))
                 cases.append(row)
                 if keep and k == levels[-1]:

@@ -646,7 +646,7 @@ def _grasp_object(oi, name, mesh, views, seed, sensing, methods, n_execute, n_di
     whose arguments these are); ``on_view`` is called with them after each view."""
     from ..completion import complete
     from ..completion.command import NETWORK_METHODS
-    from ..simulation import ObjectScene, simulate_views
+    from ..simulation import ObjectScene, grid_touches, simulate_views
     from .mass import object_mass
     from .table import plane_from_camera_pose, table_slab
 
@@ -685,7 +685,7 @@ def _grasp_object(oi, name, mesh, views, seed, sensing, methods, n_execute, n_di
             if key in done:
                 cases.append(done[key])
                 continue
-            touches = None if method in ("depth-cnn", TRUTH) else obs.tactile
+            touches = None if method in ("depth-cnn", TRUTH) else grid_touches(view)
             policy = None
             if method == TRUTH:
                 # the reference: plan on the true surface, nothing completed or ranked by
@@ -699,7 +699,7 @@ def _grasp_object(oi, name, mesh, views, seed, sensing, methods, n_execute, n_di
                 t0 = time.perf_counter()
                 c = complete(obs.depth, touches, method=method, **options)
                 elapsed = time.perf_counter() - t0
-                if touch_policy not in (None, "random") and touches is not None \
+                if touch_policy not in (None, "random") and method != "depth-cnn" \
                         and c.probabilities is not None:
                     c, touches, policy = _explored(view, scene, touch_policy, sensing, method,
                                                    seed, options)

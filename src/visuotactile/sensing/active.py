@@ -54,6 +54,7 @@ import numpy as np
 from ..errors import InputError
 from ..hand.kinematics import BarrettHand, palm_pose_from_approach
 from ..metrics import binary_entropy
+from ..plane import plane_height
 from .guarded_touch import GuardedMove, level_approach, raise_above_table
 
 __all__ = ["POLICIES", "SCORES", "N_CANDIDATES", "MAX_TILT", "LOOKAHEAD", "MoveScores",
@@ -405,7 +406,7 @@ def score_moves(moves, completion=None, *, grid=None, probabilities=None, uncert
                 touched=None, touched_radius: float = 2.0, score_kind: str = "swept",
                 lookahead: int = LOOKAHEAD, fingers: bool = True,
                 camera_position=(0.0, 0.0, 0.0),
-                hand: BarrettHand = BarrettHand()) -> MoveScores:
+                hand: BarrettHand = BarrettHand(), table=None) -> MoveScores:
     """Score guarded moves by the uncertainty the hand is expected to test.
 
     No true object is used: the hand's sample points (:func:`hand_sample_points`) are
@@ -435,6 +436,9 @@ def score_moves(moves, completion=None, *, grid=None, probabilities=None, uncert
     camera_position : (3,) float
         ``contact``: where the camera is, grid frame (the direction of "beyond").
     hand : BarrettHand
+    table : (4,) float, optional
+        The plane of the table the object stands on, the grid's frame: voxels below its top
+        stop the hand and are worth nothing, whatever the network's probabilities there.
 
     Returns
     -------
@@ -444,6 +448,13 @@ def score_moves(moves, completion=None, *, grid=None, probabilities=None, uncert
     moves = list(moves)
     if not moves:
         raise InputError("no candidate moves to score")
+    below = None
+    if table is not None:
+        # the table is known: the hand stops on it and learns nothing there, whatever the
+        # network's probabilities below its top say
+        below = (plane_height(table, grid.centers().reshape(-1, 3)) < 0.0).reshape(p.shape)
+        p = np.where(below, 1.0, p)
+        h = np.where(below, 0.0, h)
     if score_kind not in SCORES:
         raise InputError(f"unknown move score {score_kind!r}; expected one of "
                          f"{', '.join(SCORES)}")
@@ -457,8 +468,10 @@ def score_moves(moves, completion=None, *, grid=None, probabilities=None, uncert
     pad = np.zeros((dim + 2,) * 3, np.float32)
     logq_grid, h_grid = pad.copy(), pad.copy()
     logq_grid[1:-1, 1:-1, 1:-1] = np.log1p(-np.minimum(p, P_MAX))
-    h_grid[1:-1, 1:-1, 1:-1] = h if score_kind == "swept" else contact_value(
-        grid, p, h, camera_position, lookahead)
+    value = h if score_kind == "swept" else contact_value(grid, p, h, camera_position, lookahead)
+    if below is not None:
+        value = np.where(below, 0.0, value)
+    h_grid[1:-1, 1:-1, 1:-1] = value
     logq_flat, h_flat = logq_grid.ravel(), h_grid.ravel()
     local = hand_sample_points(np.array([m.spread for m in moves]), spacing, hand)
     R = np.stack([m.start[:3, :3] for m in moves])
@@ -674,6 +687,8 @@ def next_move(completion, touched=None, policy: str = "uncertainty",
     moves = candidate_moves(completion, int(n_candidates), seed=rng,
                             camera_position=camera_position, table=table,
                             **{k: v for k, v in arrays.items() if k != "uncertainty"})
+    if policy == "uncertainty":
+        options["table"] = table
     i, scores = choose_move(policy, moves, completion, seed=rng, touched=touched,
                             camera_position=camera_position, **arrays, **options)
     return moves[i], None if scores is None else float(scores.score[i])
