@@ -29,6 +29,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+import trimesh
 
 from ..errors import InputError
 from ..hand.clearance import hand_clearance
@@ -116,7 +117,8 @@ class MoveResult:
     points : (K, 3) float
         Contacts on the object's surface (within :data:`MAX_CONTACT_GAP`), in the move's frame.
     touched : bool
-        Whether the approach touched the object at all.
+        Whether the approach touched anything (the object, or the table of
+        :func:`table_obstacles`: a move stopped by the table has no points).
     palm_pose : (4, 4) float or None
         Where the palm stopped (None if the move could not start clear of the object).
     config : HandConfig or None
@@ -197,8 +199,6 @@ def table_obstacles(collider: ObjectCollider, table) -> ObjectCollider:
     ObjectCollider
         Of the object's mesh and a table slab under it (:func:`visuotactile.plane.table_slab`).
     """
-    import trimesh
-
     slab = table_slab(check_plane(table), collider.center)
     return ObjectCollider(trimesh.util.concatenate([collider.mesh, slab]), collider.hand)
 
