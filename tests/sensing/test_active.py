@@ -92,7 +92,8 @@ def test_on_a_table_candidates_tilt_about_the_level_line_and_start_above_it(two_
     level /= np.linalg.norm(level)
     d = np.stack([m.direction for m in moves])
     tilt = np.degrees(np.arccos(np.clip(d @ level, -1, 1)))
-    assert tilt.max() <= 35.0 + 1e-6
+    assert tilt.max() <= 35.0 + 1e-6 and tilt.max() > 20.0
+    assert (d @ up).max() <= 1e-9                              # level or downwards
     clear = [hand_clearance(hand, m.start, HandConfig(spread=m.spread), table) for m in moves]
     assert min(clear) >= TABLE_CLEARANCE - 1e-9
 

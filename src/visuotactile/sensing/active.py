@@ -54,7 +54,7 @@ import numpy as np
 from ..errors import InputError
 from ..hand.kinematics import BarrettHand, palm_pose_from_approach
 from ..metrics import binary_entropy
-from ..plane import plane_height
+from ..plane import check_plane, plane_height
 from .guarded_touch import GuardedMove, level_approach, raise_above_table
 
 __all__ = ["POLICIES", "SCORES", "N_CANDIDATES", "MAX_TILT", "LOOKAHEAD", "MoveScores",
@@ -148,9 +148,9 @@ def candidate_moves(completion=None, n: int = N_CANDIDATES, seed=0, camera_posit
     table : (4,) float, optional
         The plane of the table the object stands on, in the grid's frame: the approaches
         then tilt about the line of sight made level
-        (:func:`visuotactile.sensing.guarded_touch.level_approach`) and each start is raised
-        until the open hand clears the table
-        (:func:`visuotactile.sensing.guarded_touch.raise_above_table`).
+        (:func:`visuotactile.sensing.guarded_touch.level_approach`), downwards only (an
+        upward tilt is mirrored), and each start is raised until the open hand clears the
+        table (:func:`visuotactile.sensing.guarded_touch.raise_above_table`).
 
     Returns
     -------
@@ -191,6 +191,12 @@ def candidate_moves(completion=None, n: int = N_CANDIDATES, seed=0, camera_posit
     phi = 2.0 * np.pi * draws[:, 1]
     d = (cos_t[:, None] * towards
          + sin_t[:, None] * (np.cos(phi)[:, None] * u1 + np.sin(phi)[:, None] * u2))
+    if table is not None:
+        # on a table the cone keeps its lower half (an upward tilt mirrored down): a move
+        # tilted up starts low behind the object, is raised above the table, and from
+        # there rises over what it was meant to touch
+        up = check_plane(table)[:3]
+        d = d - 2.0 * np.maximum(d @ up, 0.0)[:, None] * up
     roll = np.pi * draws[:, 4]
     spread = 0.5 * np.pi * draws[:, 5]
     frames = _palm_frames(d, roll)                               # (n, 3, 3)
