@@ -197,3 +197,28 @@ def test_truth_reference_plans_on_the_true_mesh_and_executes_as_planned():
     assert case["pose_error_mm"] < 0.5 and case["joint_error_deg"] < 0.5
     with pytest.raises(InputError, match="unknown method"):
         evaluate_grasps([("box", box)], views=1, methods=["truth", "oracle"], lift=False)
+
+
+def test_tabletop_live_run_with_touches_above_the_table(tmp_path):
+    """The live table-top protocol end to end, with guarded moves a hand on a table can make
+    (a low box: few contacts, some of them off the view's grid)."""
+    from visuotactile.grasping.table import plane_height
+
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    trimesh.creation.box((0.07, 0.05, 0.04)).export(meshes / "low_box.stl")
+    out = tmp_path / "live.json"
+    assert main(["grasp", "evaluate", "--meshes", str(meshes), "--views", "1", "--methods",
+                 "cnn", "--directions", "2", "--grasps", "1", "--no-lift", "--protocol", "live",
+                 "--out", str(out)]) == 0
+    case = json.loads(out.read_text())["cases"][0]
+    assert case["method"] == "cnn" and np.isfinite(case["pose_error_mm"])
+    # the same view, simulated again: its contacts lie on the box, above the table
+    from visuotactile.grasping.evaluate import tabletop_views
+    from visuotactile.simulation import protocol_sensing
+
+    box = trimesh.load(meshes / "low_box.stl")
+    view, cam = tabletop_views("low_box", box, 1, seed=[0, 0],
+                               sensing=protocol_sensing("live"))[0]
+    assert view.table is not None
+    assert plane_height(view.table, view.observation.tactile).min() > -0.012
