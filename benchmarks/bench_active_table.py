@@ -30,6 +30,7 @@ def main(argv=None) -> dict:
 
     from visuotactile.completion import complete
     from visuotactile.completion.active_touch import explore_view
+    from visuotactile.completion.command import table_options
     from visuotactile.grasping.evaluate import tabletop_views
     from visuotactile.metrics import jaccard
     from visuotactile.objects.folder import load_mesh_folder
@@ -57,7 +58,7 @@ def main(argv=None) -> dict:
         scene = ObjectScene(name, mesh)
         for view, _ in tabletop_views(name, mesh, args.views, seed=[0, oi], sensing=sensing,
                                       scene=scene):
-            options = {"surface_options": {"support_plane": view.table}}
+            options = table_options("cnn", view.table)
 
             def score(c):
                 return float(jaccard(c.probabilities > 0.5, view.truth))

@@ -182,6 +182,14 @@ class Query:
 _TRUE, _FALSE = ("1", "true", "yes", "on"), ("0", "false", "no", "off")
 
 
+def _flag(params, name: str) -> bool:
+    """A true-or-false query parameter (false when absent)."""
+    text = params.get(name, "false").lower()
+    if text not in _TRUE + _FALSE:
+        raise ServiceError(f"{name} must be true or false; got {params[name]!r}")
+    return text in _TRUE
+
+
 def parse_query(params, methods, network_methods) -> Query:
     """Check the query parameters of ``POST /complete``.
 
@@ -221,10 +229,7 @@ def parse_query(params, methods, network_methods) -> Query:
         if "." + cloud_format not in io.CLOUD_FORMATS:
             raise ServiceError(f"unknown cloud_format {cloud_format!r}; expected one of "
                                f"{', '.join(e[1:] for e in io.CLOUD_FORMATS)}")
-    text = params.get("symmetric", "false").lower()
-    if text not in _TRUE + _FALSE:
-        raise ServiceError(f"symmetric must be true or false; got {params['symmetric']!r}")
-    symmetric = text in _TRUE
+    symmetric = _flag(params, "symmetric")
     if symmetric and method not in network_methods:
         raise ServiceError(f"symmetric applies to the network methods "
                            f"({', '.join(network_methods)}); method {method!r} takes none")
@@ -238,10 +243,7 @@ def parse_query(params, methods, network_methods) -> Query:
     report = params.get("report", "summary")
     if report not in REPORTS:
         raise ServiceError(f"unknown report {report!r}; expected one of {', '.join(REPORTS)}")
-    text = params.get("next_move", "false").lower()
-    if text not in _TRUE + _FALSE:
-        raise ServiceError(f"next_move must be true or false; got {params['next_move']!r}")
-    next_move = text in _TRUE
+    next_move = _flag(params, "next_move")
     if next_move and method not in network_methods:
         raise ServiceError(f"next_move weighs a network's occupancy probabilities "
                            f"({', '.join(network_methods)}); method {method!r} has none")

@@ -50,6 +50,7 @@ from .voxelize import WindingNumbers, solid_occupancy
 
 __all__ = ["SensingConfig", "SimulatedView", "ObjectScene", "simulate_view", "simulate_views",
            "TOUCH_MODELS", "NOISE_MODELS", "MIN_DEPTH_VOXELS", "grid_touches",
+           "points_in_grid",
            "MIN_INSIDE_FRACTION", "PROTOCOLS", "protocol_sensing", "parse_range", "with_moves"]
 
 #: the paper's view filter: at least this many depth voxels ...
@@ -156,6 +157,15 @@ class SimulatedView:
     table: Optional[np.ndarray] = None   # (4,) plane the object stands on, camera frame
 
 
+def points_in_grid(grid: VoxelGrid, points) -> np.ndarray:
+    """The points (N, 3) that lie inside the grid (a completion cannot voxelise the others)."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(points) == 0:
+        return points
+    _, inside = grid.points_to_indices(points, return_mask=True)
+    return points[inside]
+
+
 def grid_touches(view: SimulatedView):
     """The view's contacts that lie inside its grid, or None if there are none.
 
@@ -164,10 +174,7 @@ def grid_touches(view: SimulatedView):
     complete` refuses touches that all lie off the grid (for a user's data that is a frame
     mistake; for a simulated view it is only a touch the grid cannot hold).
     """
-    points = view.observation.tactile
-    if len(points):
-        _, inside = view.grid.points_to_indices(points, return_mask=True)
-        points = points[inside]
+    points = points_in_grid(view.grid, view.observation.tactile)
     return points if len(points) else None
 
 

@@ -32,6 +32,7 @@ import numpy as np
 from ..errors import InputError
 from ..sensing.active import (N_CANDIDATES, candidate_moves, check_policy, choose_move)
 from ..plane import plane_in_frame
+from ..simulation import points_in_grid
 from ..sensing.guarded_touch import GuardedMove, execute_move, table_obstacles
 
 __all__ = ["TouchStep", "explore_view", "ORACLE_CANDIDATES", "check_moves"]
@@ -90,25 +91,17 @@ def check_moves(k) -> int:
     return k_int
 
 
-def _inside(grid, points: np.ndarray) -> np.ndarray:
-    # contacts off the completion's grid cannot be voxelised; complete() would drop them
-    if len(points) == 0:
-        return points
-    _, mask = grid.points_to_indices(points, return_mask=True)
-    return points[mask]
-
-
 def _complete(view, tactile, method, options):
     from ..completion import complete
 
-    touches = _inside(view.grid, tactile)
+    touches = points_in_grid(view.grid, tactile)
     return complete(view.observation.depth, touches if len(touches) else None, method=method,
                     **options)
 
 
 def _obstacles(view, scene):
     """What the hand stops on in the object's frame: the object, and its table if it has one."""
-    if getattr(view, "table", None) is None:
+    if view.table is None:
         return None
     T = np.asarray(view.observation.object_to_camera, dtype=np.float64)
     return table_obstacles(scene.collider, plane_in_frame(view.table, T))
@@ -193,7 +186,7 @@ def explore_view(view, scene, policy: str, n_moves: int, method: str = "cnn",
     obs = view.observation
     # on a table, candidates stay above it and the hand stops on it, as the view's own
     # random moves did (visuotactile.sensing.guarded_touch)
-    table = getattr(view, "table", None)
+    table = view.table
     stops = _obstacles(view, scene) if policy != "random" and n_moves else None
     for k in range(n_moves):
         t0 = time.perf_counter()
@@ -207,11 +200,8 @@ def explore_view(view, scene, policy: str, n_moves: int, method: str = "cnn",
                 raise InputError(f"the uncertainty policy needs a method with occupancy "
                                  f"probabilities (cnn); {completion.method} has none")
             moves = candidate_moves(completion, n_candidates, seed=cand_seed, table=table)
-            scoring = dict(score_options or {})
-            if policy == "uncertainty" and table is not None:
-                scoring.setdefault("table", table)
             i, scores = choose_move(policy, moves, completion, seed=rng, touched=tactile,
-                                    **scoring)
+                                    **{"table": table, **(score_options or {})})
             move = moves[i]
             score = None if scores is None else float(scores.score[i])
             chosen_s = time.perf_counter() - t0

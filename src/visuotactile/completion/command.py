@@ -140,6 +140,15 @@ def scene_surface_options(seg) -> dict:
     return {"occluders": seg.occluders, "support_plane": seg.plane}
 
 
+def table_options(method: str, plane) -> dict:
+    """The keywords of :func:`visuotactile.completion.complete` that bound a network
+    method's surface by the table the object stands on (nothing of it inside the table);
+    none for another method or without a table."""
+    if plane is None or method not in NETWORK_METHODS:
+        return {}
+    return {"surface_options": {"support_plane": plane}}
+
+
 def _cloud_from_image(image, intrinsics, args, source: str):
     """The depth cloud of a depth image in metres: back-projected, masked, and with
     ``--scene`` the one object's (a file's image and a bag's alike).
@@ -189,8 +198,10 @@ def _page(depth, tactile, result, args, pose) -> str:
 
 def _check_move_flags(args, move_out) -> None:
     """``--next-move`` needs a network's probabilities; its options need ``--next-move``."""
+    from ..sensing.active import N_CANDIDATES
+
     if move_out is None:
-        for flag, default in (("move_policy", "uncertainty"), ("candidates", 64)):
+        for flag, default in (("move_policy", "uncertainty"), ("candidates", N_CANDIDATES)):
             if getattr(args, flag, default) != default:
                 raise InputError(f"--{flag.replace('_', '-')} goes with --next-move")
         return
@@ -199,7 +210,7 @@ def _check_move_flags(args, move_out) -> None:
     if args.method not in NETWORK_METHODS:
         raise InputError(f"--next-move weighs the occupancy probabilities of a network "
                          f"({', '.join(NETWORK_METHODS)}); method {args.method!r} has none")
-    if int(getattr(args, "candidates", 64)) < 1:
+    if int(getattr(args, "candidates", N_CANDIDATES)) < 1:
         raise InputError(f"--candidates must be >= 1; got {args.candidates}")
 
 

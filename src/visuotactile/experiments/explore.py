@@ -123,10 +123,11 @@ def run_cli(args) -> int:
         raise InputError(f"no view of {mesh_path} passed the paper's filter (>= 100 depth voxels, "
                          ">= 80 % inside the truth); is it in metres?")
     view = views[0]
+    from ..completion.command import table_options
+
+    # the network's surface knows the table, as on a robot that knows its table
     options = {"model": args.model} if args.model else {}
-    if view.table is not None and args.method in ("cnn", "depth-cnn"):
-        # the network's surface knows the table, as on a robot that knows its table
-        options["surface_options"] = {"support_plane": view.table}
+    options.update(table_options(args.method, view.table))
     t0 = time.perf_counter()
     steps = explore_view(view, scene, policy, k, method=args.method, method_options=options,
                          n_candidates=args.candidates, seed=args.seed,

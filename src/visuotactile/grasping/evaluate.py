@@ -645,7 +645,7 @@ def _grasp_object(oi, name, mesh, views, seed, sensing, methods, n_execute, n_di
     """The cases of every view and method of one object (a task of :func:`evaluate_grasps`,
     whose arguments these are); ``on_view`` is called with them after each view."""
     from ..completion import complete
-    from ..completion.command import NETWORK_METHODS
+    from ..completion.command import table_options
     from ..simulation import ObjectScene, grid_touches, simulate_views
     from .mass import object_mass
     from .table import plane_from_camera_pose, table_slab
@@ -694,8 +694,7 @@ def _grasp_object(oi, name, mesh, views, seed, sensing, methods, n_execute, n_di
             else:
                 # the networks know the table, as 'grasp plan --table auto' tells them: nothing
                 # of the object lies inside it
-                options = {} if table is None or method not in NETWORK_METHODS else \
-                    {"surface_options": {"support_plane": table}}
+                options = table_options(method, table)
                 t0 = time.perf_counter()
                 c = complete(obs.depth, touches, method=method, **options)
                 elapsed = time.perf_counter() - t0

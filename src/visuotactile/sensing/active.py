@@ -693,8 +693,6 @@ def next_move(completion, touched=None, policy: str = "uncertainty",
     moves = candidate_moves(completion, int(n_candidates), seed=rng,
                             camera_position=camera_position, table=table,
                             **{k: v for k, v in arrays.items() if k != "uncertainty"})
-    if policy == "uncertainty":
-        options["table"] = table
     i, scores = choose_move(policy, moves, completion, seed=rng, touched=touched,
-                            camera_position=camera_position, **arrays, **options)
+                            camera_position=camera_position, table=table, **arrays, **options)
     return moves[i], None if scores is None else float(scores.score[i])
