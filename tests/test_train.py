@@ -204,6 +204,68 @@ def test_cosine_schedule_decays_to_zero_and_resumes_on_the_same_curve(splits, tm
         train(splits, tmp_path / "n.pt", steps=2, **dict(kw, schedule="step"))
 
 
+def test_warmup_ramps_the_rate_up_and_is_part_of_the_run(splits, tmp_path):
+    from visuotactile.train import _lr_at
+
+    assert _lr_at(1, 100, 1e-3, "constant", warmup=10) == pytest.approx(1e-4)
+    assert _lr_at(5, 100, 1e-3, "constant", warmup=10) == pytest.approx(5e-4)
+    assert _lr_at(10, 100, 1e-3, "constant", warmup=10) == pytest.approx(1e-3)
+    assert _lr_at(50, 100, 1e-3, "cosine", warmup=10) == pytest.approx(_lr_at(50, 100, 1e-3, "cosine"))
+    assert _lr_at(2, 100, 1e-3, "cosine", warmup=4) == pytest.approx(0.5 * _lr_at(2, 100, 1e-3, "cosine"))
+    kw = dict(hparams=SMALL, batch_size=4, lr=1e-3, eval_every=2, eval_batches=1, seed=3,
+              threads=1)
+    res = train(splits, tmp_path / "m.pt", steps=6, warmup=4, **kw)
+    lrs = [float(r["lr"]) for r in read_log(res.log) if r["split"] == "train"]
+    assert lrs == pytest.approx([0.5e-3, 1e-3, 1e-3])
+    assert load_model(res.out).checkpoint_meta["config"]["warmup"] == 4
+    with pytest.raises(InputError, match="another configuration"):
+        train(splits, tmp_path / "m.pt", steps=8, **kw)
+    for bad in (-1, 6):
+        with pytest.raises(InputError, match="warmup"):
+            train(splits, tmp_path / "n.pt", steps=6, warmup=bad, **kw)
+
+
+def test_init_starts_from_the_given_weights_and_is_part_of_the_run(splits, tmp_path):
+    kw = dict(hparams=SMALL, batch_size=8, eval_every=2, eval_batches=1, seed=0, threads=1)
+    first = train(splits, tmp_path / "a.pt", steps=40, lr=3e-3, **kw)
+    trained = mean_bce(load_model(first.out), splits["train"])
+    assert trained < 0.85 * untrained_bce(splits)
+    # a vanishing learning rate keeps the initial weights (the two steps move only the
+    # normalisation statistics): the loss is the first run's, far below a fresh start's
+    tuned = train(splits, tmp_path / "b.pt", steps=2, lr=1e-9, init=first.out, **kw)
+    assert mean_bce(tuned.model, splits["train"]) == pytest.approx(trained, rel=0.03)
+    fresh = train(splits, tmp_path / "c.pt", steps=2, lr=1e-9, **kw)
+    assert mean_bce(fresh.model, splits["train"]) > 1.3 * trained
+    assert load_model(tuned.out).checkpoint_meta["config"]["init"] == str(first.out)
+    # the same --out without --init is another run
+    with pytest.raises(InputError, match="another configuration"):
+        train(splits, tmp_path / "b.pt", steps=4, lr=1e-9, **kw)
+    # weights of another network are refused, saying what differs
+    with pytest.raises(InputError, match="hyper-parameters"):
+        train(splits, tmp_path / "d.pt", steps=2, lr=1e-9, init=first.out,
+              **{**kw, "hparams": {"width": 0.5}})
+
+
+def test_init_refuses_weights_that_saw_a_holdout_mesh(tmp_path):
+    pytest.importorskip("visuotactile.training_set")
+    import h5py
+
+    data = tmp_path / "d.h5"
+    write_triplet_file(data)
+    kw = dict(inputs="depth", channels="separate", hparams=SMALL, steps=2, batch_size=4,
+              eval_every=2, eval_batches=1, threads=1)
+    first = train(data, tmp_path / "a.pt", **kw)
+    assert "box0" in load_model(first.out).checkpoint_meta["mesh_splits"]["train_mesh"]
+    # the same views, but box0 held out now
+    other = tmp_path / "e.h5"
+    write_triplet_file(other)
+    with h5py.File(other, "r+") as f:
+        f["meshes/split"][0] = 2
+    with pytest.raises(InputError, match="holds out .*box0"):
+        train(other, tmp_path / "b.pt", init=first.out, **kw)
+    assert not (tmp_path / "b.pt").exists()
+
+
 def test_bad_settings_are_refused(splits, tmp_path):
     with pytest.raises(InputError, match="unknown architecture"):
         train(splits, tmp_path / "m.pt", arch="unet9", steps=1)

@@ -162,6 +162,13 @@ def _add_train(sub) -> None:
     p.add_argument("--precision", choices=["fp32", "bf16"], default="fp32",
                    help="bf16: bfloat16 mixed precision, about 2x faster on CPUs with "
                         "AVX512-BF16 or AMX (weights stay float32)")
+    p.add_argument("--init", default=None, metavar="MODEL",
+                   help="fine-tune: start from these weights (a shipped name, cnn or "
+                        "depth-cnn, or a .pt of 'visuotactile train') of the same network; "
+                        "refused if they saw a mesh the data holds out")
+    p.add_argument("--warmup", type=int, default=0, metavar="N",
+                   help="raise the learning rate linearly from zero over the first N steps "
+                        "(default 0; give one with --init)")
     p.set_defaults(func=_dispatch("train"))
 
 

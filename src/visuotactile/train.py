@@ -15,6 +15,15 @@ with warm restarts", without the restarts): the last steps, taken at a small rat
 the output on the boundary voxels that a constant rate keeps flipping. The rate is a
 function of the step alone, so a resumed run continues on the same curve.
 
+``init`` (``--init MODEL``) fine-tunes: the run starts from trained weights of the same
+network (a shipped one, or a checkpoint) instead of a random initialisation, refusing any
+that saw a mesh the data holds out.  Adam starts with empty moment estimates, so its first
+steps are about ``lr`` large for every weight whatever the gradient: from the shipped
+``cnn`` at a constant 5e-4, ten steps lowered the holdout-mesh Jaccard of the trainer's
+sample from 0.772 to 0.672.  ``warmup`` (``--warmup N``) raises the rate linearly from zero
+over the first ``N`` steps (Goyal et al. 2017, "Accurate, large minibatch SGD") while the
+estimates build up; the schedule runs on from there.
+
 ``precision="bf16"`` (``--precision bf16``) trains in bfloat16 mixed precision
 (:mod:`visuotactile.models.precision`): on a CPU with AVX512-BF16 or AMX ``vtnet`` trains
 2.3x (width 1) to 3.1x (width 2) as fast, and on the geometric shapes it learns as well as
@@ -339,6 +348,8 @@ class TrainConfig:
     loss: str = "bce"
     seed: int = 0
     precision: str = "fp32"
+    init: str | None = None
+    warmup: int = 0
 
     def resolved(self) -> "TrainConfig":
         """The configuration with its defaults filled in and every value checked."""
@@ -363,6 +374,9 @@ class TrainConfig:
             raise InputError(f"unknown learning-rate schedule {cfg.schedule!r}; expected one "
                              f"of {', '.join(SCHEDULES)}")
         check_loss(cfg.loss)
+        if not 0 <= cfg.warmup < cfg.steps:
+            raise InputError(f"warmup must be a whole number of steps from 0 to below steps "
+                             f"({cfg.steps}); got {cfg.warmup}")
         if not 0.0 <= cfg.touch_drop <= 1.0:
             raise InputError(f"touch_drop must be a probability in [0, 1]; got {cfg.touch_drop}")
         return cfg
@@ -380,7 +394,8 @@ class TrainConfig:
         added = {"schedule": ("constant", self.schedule),
                  "mirror_augment": (False, self.mirror_augment),
                  "precision": ("fp32", self.precision), "loss": ("bce", self.loss),
-                 "touch_drop": (0.0, self.touch_drop)}
+                 "touch_drop": (0.0, self.touch_drop), "init": (None, self.init),
+                 "warmup": (0, self.warmup)}
         for name, (default, value) in added.items():
             if value != default:
                 key[name] = value
@@ -394,7 +409,8 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
           eval_batches: int = DEFAULT_EVAL_BATCHES, touch_augment: bool = False,
           mirror_augment: bool = False, touch_drop: float = 0.0, loss: str = "bce", seed: int = 0,
           device=None, threads: int | None = None, workers: int | None = None,
-          precision: str = "fp32", progress: bool | None = None, log=None) -> TrainResult:
+          precision: str = "fp32", init=None, warmup: int = 0, progress: bool | None = None,
+          log=None) -> TrainResult:
     """Train a completion network, resuming an interrupted run of the same configuration.
 
     Parameters
@@ -453,6 +469,12 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
         ``"bf16"``: bfloat16 mixed precision (:mod:`visuotactile.models.precision`), about
         twice as fast on a CPU with AVX512-BF16 or AMX; weights, optimizer and loss stay
         float32. Refused on a device without fast bfloat16.
+    init : str or Path, optional
+        Start from these weights instead of a random initialisation: a shipped name
+        (``"cnn"``, ``"depth-cnn"``) or a checkpoint of ``visuotactile train``, of the same
+        architecture, hyper-parameters, inputs and channels (fine-tuning; the learning-rate
+        schedule starts afresh).  Refused if the weights were trained on a mesh this
+        dataset holds out, which would leak the holdout into training.
     progress : bool, optional
         Show a progress bar (default: when stderr is a terminal).
     log : callable, optional
@@ -466,8 +488,9 @@ def train(data, out, *, inputs: str = "depth+tactile", channels: str = "merged",
                       steps=steps, batch_size=batch_size, lr=lr, schedule=schedule,
                       eval_every=eval_every, eval_batches=eval_batches,
                       touch_augment=touch_augment, mirror_augment=mirror_augment,
-                      touch_drop=touch_drop, loss=loss, seed=seed,
-                      precision=precision).resolved()
+                      touch_drop=touch_drop, loss=loss, seed=seed, precision=precision,
+                      init=None if init is None else str(init),
+                      warmup=int(warmup)).resolved()
     best_path, last_path, log_path = run_paths(out)
     # every file the run writes, checked before any work: a folder, the dataset itself or
     # one output on top of another would be found out only when the first save fails
@@ -516,11 +539,12 @@ class _Run:
     world: int
 
 
-def _lr_at(step: int, steps: int, lr: float, schedule: str) -> float:
+def _lr_at(step: int, steps: int, lr: float, schedule: str, warmup: int = 0) -> float:
     """Learning rate for optimizer step ``step`` (1-based) of ``steps``."""
+    ramp = min(1.0, step / warmup) if warmup > 0 else 1.0
     if schedule == "constant":
-        return lr
-    return 0.5 * lr * (1.0 + math.cos(math.pi * (step - 1) / steps))
+        return ramp * lr
+    return ramp * 0.5 * lr * (1.0 + math.cos(math.pi * (step - 1) / steps))
 
 
 def _setup(data, cfg: TrainConfig, run: _Run):
@@ -637,6 +661,8 @@ def _train(data, out: Path, cfg: TrainConfig, run: _Run) -> TrainResult:
     if resumed is not None:
         start, wall0, best = resumed
         run.log(f"resuming from {ckpt.last_path} at step {start} of {cfg.steps}")
+    elif cfg.init is not None:
+        _load_initial(net, cfg, ckpt.mesh_splits, run)
     else:
         net.init_output_prior(_mean_occupancy(sets["train"], cfg.seed).to(run.dev))
     ckpt.start_log(start, resumed is not None)
@@ -647,6 +673,32 @@ def _train(data, out: Path, cfg: TrainConfig, run: _Run) -> TrainResult:
         return TrainResult(net, start, best["step"], best["metrics"], **result)
     step, best = _loop(net, opt, sets, cfg, run, ckpt, start, wall0, best)
     return TrainResult(net, step, best["step"], best["metrics"], **result)
+
+
+def _load_initial(net, cfg: TrainConfig, mesh_splits: dict | None, run: _Run) -> None:
+    """Copy the weights of ``cfg.init`` into ``net``, after checking that they fit it and
+    saw none of the data's holdout meshes."""
+    from .models.checkpoint import load_model
+
+    init = load_model(cfg.init, device="cpu")
+    pairs = {"architecture": (type(init).__name__, type(net).__name__),
+             "hyper-parameters": (init.hparams, net.hparams),
+             "inputs": (init.input_mode, cfg.inputs), "channels": (init.channels, cfg.channels)}
+    differ = [f"{k} ({theirs} against {mine})" for k, (theirs, mine) in pairs.items()
+              if theirs != mine]
+    if differ:
+        raise InputError(f"--init {cfg.init}: its network differs from this run's in "
+                         f"{'; '.join(differ)}; give the same --arch, --width, --inputs and "
+                         "--channels")
+    # only the holdout meshes must be unseen: a mesh held out by its views is trained on
+    seen = set((init.checkpoint_meta.get("mesh_splits") or {}).get("train_mesh", []))
+    leaked = sorted(seen & set((mesh_splits or {}).get("holdout_mesh", [])))
+    if leaked:
+        raise InputError(f"--init {cfg.init} was trained on {len(leaked)} mesh(es) this dataset "
+                         f"holds out ({', '.join(leaked[:4])}{' ...' if len(leaked) > 4 else ''}); "
+                         "fine-tuning from it would leak them into training")
+    net.load_state_dict(init.state_dict())
+    run.log(f"initialised from {cfg.init} (its step {init.checkpoint_meta.get('step')})")
 
 
 def _loop(net, opt, sets, cfg: TrainConfig, run: _Run, ckpt: _Checkpoints, start: int,
@@ -682,7 +734,7 @@ def _loop(net, opt, sets, cfg: TrainConfig, run: _Run, ckpt: _Checkpoints, start
                 raise InputError(f"the dataset gives {x.shape[1]} input channel(s); "
                                  f"channels={cfg.channels!r} needs {net.in_channels}")
             for group in opt.param_groups:
-                group["lr"] = _lr_at(step, cfg.steps, cfg.lr, cfg.schedule)
+                group["lr"] = _lr_at(step, cfg.steps, cfg.lr, cfg.schedule, cfg.warmup)
             with autocast(cfg.precision, dev):
                 logits = model(x)
             logits = logits.float()  # the loss and the scores in float32 whatever the precision
@@ -738,7 +790,8 @@ def run_cli(args) -> int:
                    touch_drop=getattr(args, "touch_drop", 0.0),
                    loss=getattr(args, "loss", "bce"), seed=args.seed,
                    device=args.device, threads=args.threads,
-                   precision=getattr(args, "precision", "fp32"))
+                   precision=getattr(args, "precision", "fp32"),
+                   init=getattr(args, "init", None), warmup=getattr(args, "warmup", 0))
     if _distributed_env()[0] == 0:
         m = result.best_metrics
         score = ", ".join(f"{s} {v['jaccard']:.3f}" for s, v in m.items() if s != "train_batches")
