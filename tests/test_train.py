@@ -227,7 +227,7 @@ def test_warmup_ramps_the_rate_up_and_is_part_of_the_run(splits, tmp_path):
 
 def test_init_starts_from_the_given_weights_and_is_part_of_the_run(splits, tmp_path):
     kw = dict(hparams=SMALL, batch_size=8, eval_every=2, eval_batches=1, seed=0, threads=1)
-    first = train(splits, tmp_path / "a.pt", steps=40, lr=3e-3, **kw)
+    first = train(splits, tmp_path / "a.pt", steps=40, lr=3e-3, **{**kw, "eval_every": 40})
     trained = mean_bce(load_model(first.out), splits["train"])
     assert trained < 0.85 * untrained_bce(splits)
     # a vanishing learning rate keeps the initial weights (the two steps move only the
