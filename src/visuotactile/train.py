@@ -85,7 +85,7 @@ from .io import check_outputs
 from .resume import check_key
 from .losses import check_loss, training_loss
 from .models import ARCHITECTURES, DEFAULT_ARCH, build_model, in_channels
-from .models.checkpoint import GRID_CONVENTION, load_checkpoint, save_checkpoint
+from .models.checkpoint import GRID_CONVENTION, load_checkpoint, load_model, save_checkpoint
 from .models.inputs import check_input_spec
 from .models.precision import autocast, check_precision, memory_format
 
@@ -678,8 +678,6 @@ def _train(data, out: Path, cfg: TrainConfig, run: _Run) -> TrainResult:
 def _load_initial(net, cfg: TrainConfig, mesh_splits: dict | None, run: _Run) -> None:
     """Copy the weights of ``cfg.init`` into ``net``, after checking that they fit it and
     saw none of the data's holdout meshes."""
-    from .models.checkpoint import load_model
-
     init = load_model(cfg.init, device="cpu")
     pairs = {"architecture": (type(init).__name__, type(net).__name__),
              "hyper-parameters": (init.hparams, net.hparams),
