@@ -18,11 +18,16 @@ venv: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/visuotactile demo --out demo_out
 
+# one test process per core (pytest-xdist), each test file in one process so its fixtures
+# are built once, and one BLAS/OpenMP thread per process so the processes do not fight over
+# the cores: 172 s instead of 292 s on a 2-core machine
+PYTEST  := OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q -n auto --dist loadfile
+
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(PYTEST)
 
 test-all: $(STAMP)
-	VISUOTACTILE_FUZZ=long $(BIN)/python -m pytest -q -m ''
+	VISUOTACTILE_FUZZ=long $(PYTEST) -m ''
 
 # Ray (the cluster extra, about 80 MB) is not in the default install: this adds it and runs
 # the engine tests, slow ones included, on a local Ray with 2 CPUs

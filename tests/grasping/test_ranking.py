@@ -216,6 +216,29 @@ def test_lift_check_holds_a_centred_grasp_and_puts_it_before_one_that_misses():
     assert ranked[0].pose[2, 3] == pytest.approx(good.pose[2, 3])
 
 
+def test_lift_check_pieces_follow_a_long_objects_shape_not_its_hull():
+    # a 20 cm screwdriver-like bar: a 3 x 3 cm handle and a 0.8 x 0.8 cm shaft, each 10 cm.
+    # CoACD's threshold is relative to the object's size; at the fixed 0.2 of before, the
+    # check lifted this bar as its convex hull (one piece, 35 % more volume than the bar)
+    pytest.importorskip("coacd")
+    from visuotactile.grasping.ranking import (LIFT_CHECK_THRESHOLDS, lift_check_pieces,
+                                               lift_check_threshold)
+
+    handle = trimesh.creation.box((0.10, 0.03, 0.03))
+    handle.apply_translation((-0.05, 0.0, 0.0))
+    shaft = trimesh.creation.box((0.10, 0.008, 0.008))
+    shaft.apply_translation((0.05, 0.0, 0.0))
+    bar = trimesh.boolean.union([handle, shaft])
+    assert bar.convex_hull.volume > 1.3 * bar.volume
+    assert lift_check_threshold(bar) == pytest.approx(0.1)
+    pieces = lift_check_pieces(bar)
+    assert len(pieces) >= 2
+    assert sum(p.volume for p in pieces) == pytest.approx(bar.volume, rel=0.1)
+    # small objects keep the coarse threshold, huge ones stop at CoACD's default
+    assert lift_check_threshold(trimesh.creation.icosphere(radius=0.03)) == LIFT_CHECK_THRESHOLDS[1]
+    assert lift_check_threshold(trimesh.creation.box((1.0, 0.1, 0.1))) == LIFT_CHECK_THRESHOLDS[0]
+
+
 def test_default_ranking_is_lift_with_physics_and_energy_without(monkeypatch):
     from visuotactile.grasping import ranking
 

@@ -37,7 +37,8 @@ ablation can measure what each buys (``docs/results/grasping/ranking_ablation.md
 ``lift``
     A lift on the shape planned on: the best candidates (after the other levers) are lifted
     in the MuJoCo test of :mod:`visuotactile.grasping.lift` from the planned-on mesh itself
-    (never the true object), simplified and split into convex pieces, weighing its volume
+    (never the true object), simplified and split into convex pieces by CoACD at a concavity
+    threshold scaled to its size (:func:`lift_check_threshold`), weighing its volume
     at the lift test's fallback density, on the table where one is known: down the
     ranking, at most :data:`LIFT_CHECKS` of them, at the lowest friction of the benchmark's
     range until :data:`LIFT_ENOUGH` have held, then those that failed at the middle one
@@ -83,7 +84,8 @@ __all__ = ["LEVERS", "RANKINGS", "DEFAULT_RANKING", "FALLBACK_RANKING", "default
            "physics_available", "parse_ranking", "contact_confidences",
            "grasp_confidence", "perturbations", "robust_quality", "rank_grasps",
            "TRANSLATION_ERROR", "ROTATION_ERROR", "TILT_ERROR", "N_SAMPLES", "TOP_K",
-           "NO_NETWORK_PRIOR", "LIFT_CHECKS", "LIFT_ENOUGH", "lift_check_pieces", "lift_checks"]
+           "NO_NETWORK_PRIOR", "LIFT_CHECKS", "LIFT_ENOUGH", "lift_check_pieces", "lift_checks",
+           "lift_check_threshold"]
 
 #: the levers a ranking is made of
 LEVERS = ("energy", "confidence", "robust", "lift")
@@ -117,9 +119,17 @@ LIFT_ENOUGH = 5
 LIFT_CHECK_FRICTIONS = (0.3, 0.45)
 #: faces the planned-on mesh is simplified to before its convex split for the lift check
 LIFT_CHECK_FACES = 2000
-#: CoACD settings of the lift check: coarser than the truth's, a second instead of tens
+#: CoACD settings of the lift check: coarser than the truth's, a second instead of tens; the
+#: concavity threshold is the one of :func:`lift_check_threshold` for the mesh at hand
 LIFT_CHECK_COACD = dict(threshold=0.2, max_convex_hull=8, preprocess_resolution=20,
                         resolution=500, mcts_iterations=20, mcts_nodes=10, mcts_max_depth=2)
+#: the concavity the lift check's pieces may fill, as a length (metres): CoACD's threshold
+#: is relative to the object's size, and a fixed 0.2 let a 20 cm screwdriver be lifted as
+#: its convex hull
+LIFT_CHECK_TOLERANCE = 0.02
+#: the range :func:`lift_check_threshold` keeps CoACD's relative threshold in: CoACD's own
+#: default (finer costs seconds more) to the coarse setting small objects have always had
+LIFT_CHECK_THRESHOLDS = (0.05, 0.2)
 #: how far back along the approach a perturbed hand starts before its guarded approach,
 #: metres: farther than a 5 mm, 5 degree error can push the hand into the object
 _BACKOFF = 0.02
@@ -350,17 +360,55 @@ def robust_quality(collider: ObjectCollider, grasp, deltas: np.ndarray, center, 
 
 # ---------------------------------------------------------------------- ranking
 # ---------------------------------------------------------------------- lift
-def lift_check_pieces(mesh) -> list:
+def lift_check_threshold(mesh) -> float:
+    """CoACD's concavity threshold for the lift check's pieces of ``mesh``.
+
+    CoACD (Wei et al., "Approximate convex decomposition for 3D meshes with collision-aware
+    concavity and tree search", SIGGRAPH 2022) measures concavity relative to the object's
+    size, so one threshold leaves a long object far bulkier pieces than a small one: at 0.2
+    a 20 cm screwdriver was one piece, its convex hull, on which the fingers close where the
+    true handle and shaft are not.  The threshold here is :data:`LIFT_CHECK_TOLERANCE` over
+    the object's largest extent, kept within :data:`LIFT_CHECK_THRESHOLDS`.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+        Metres.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> round(lift_check_threshold(trimesh.creation.box((0.2, 0.03, 0.03))), 3)
+    0.1
+    >>> lift_check_threshold(trimesh.creation.box((0.05, 0.05, 0.05)))
+    0.2
+    """
+    extent = float(np.max(mesh.extents)) if len(mesh.vertices) else 0.0
+    lo, hi = LIFT_CHECK_THRESHOLDS
+    if not extent > 0:
+        return hi
+    return float(np.clip(LIFT_CHECK_TOLERANCE / extent, lo, hi))
+
+
+def lift_check_pieces(mesh, coacd_options: Optional[dict] = None) -> list:
     """Convex pieces of a planned-on mesh for the ``lift`` lever's simulated lift.
 
     The mesh is simplified to :data:`LIFT_CHECK_FACES` faces (quadric decimation, Garland and
     Heckbert 1997, through trimesh) and split by CoACD at coarse settings
-    (:data:`LIFT_CHECK_COACD`); a mesh the split fails on is lifted as its convex hull, and
+    (:data:`LIFT_CHECK_COACD`) with a concavity threshold scaled to the object's size
+    (:func:`lift_check_threshold`); a mesh the split fails on is lifted as its convex hull, and
     slivers without volume are dropped (:func:`visuotactile.grasping.lift.solid_pieces`).
 
     Parameters
     ----------
     mesh : trimesh.Trimesh
+    coacd_options : dict, optional
+        CoACD options instead of the check's own (``benchmarks/bench_lift_check.py``
+        compares splits with them).
 
     Returns
     -------
@@ -369,13 +417,15 @@ def lift_check_pieces(mesh) -> list:
     """
     from .lift import convex_pieces, solid_pieces
 
+    settings = (dict(LIFT_CHECK_COACD, threshold=lift_check_threshold(mesh))
+                if coacd_options is None else coacd_options)
     if len(mesh.faces) > LIFT_CHECK_FACES:
         try:
             mesh = mesh.simplify_quadric_decimation(face_count=LIFT_CHECK_FACES)
         except (ImportError, ValueError):            # no simplifier: the full mesh
             pass
     try:
-        pieces = convex_pieces(mesh, cache_dir=False, **LIFT_CHECK_COACD)
+        pieces = convex_pieces(mesh, cache_dir=False, **settings)
     except Exception:                                # noqa: BLE001 - CoACD's own errors
         pieces = []
     try:
