@@ -68,10 +68,8 @@ def bench_mesh(mesh, n_directions: int, n_lifts: int, cache_dir, table=None,
     center, radius = object_frame(completion)
     plan_obst = truth_obst = None
     if table is not None:
-        plan_obst = ObjectCollider(trimesh.util.concatenate(
-            [completion, table_slab(table, center)]))
-        truth_obst = ObjectCollider(trimesh.util.concatenate(
-            [mesh, table_slab(table, mesh.bounds.mean(axis=0))]))
+        plan_obst = ObjectCollider([completion, table_slab(table, center)])
+        truth_obst = ObjectCollider([mesh, table_slab(table, mesh.bounds.mean(axis=0))])
     hand = plan_col.hand
     plan_t, grasps, skipped = [], [], 0
     t_all = time.perf_counter()

@@ -74,3 +74,77 @@ def test_bad_mesh():
         ObjectCollider(trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), int)))
     with pytest.raises(InputError, match="trimesh"):
         ObjectCollider(np.zeros((3, 3)))
+
+
+def _exact_distance(collider, link, pose):
+    """fcl's exact distance of one link to the object (0 where they intersect)."""
+    import fcl
+
+    obj = collider._links[link]
+    obj.setRotation(pose[:3, :3])
+    obj.setTranslation(pose[:3, 3])
+    d = fcl.distance(obj, collider._object, fcl.DistanceRequest(), fcl.DistanceResult())
+    return max(d, 0.0)
+
+
+def test_clearance_never_exceeds_the_true_distance():
+    # random link poses around a box and a ball standing on a table slab, the bodies apart
+    rng = np.random.default_rng(3)
+    box = trimesh.creation.box((0.06, 0.1, 0.04))
+    box.apply_translation([0.0, 0.0, 0.02])
+    ball = trimesh.creation.icosphere(3, radius=0.03)
+    ball.apply_translation([0.12, 0.0, 0.03])
+    slab = trimesh.creation.box((1.0, 1.0, 0.02))
+    slab.apply_translation([0.0, 0.0, -0.01])
+    col = ObjectCollider([box, ball, slab])
+    excess, useful = [], 0
+    for _ in range(200):
+        pose = np.eye(4)
+        pose[:3, :3] = trimesh.transformations.random_rotation_matrix(rng.random(3))[:3, :3]
+        pose[:3, 3] = [rng.uniform(-0.15, 0.25), rng.uniform(-0.15, 0.15), rng.uniform(0.0, 0.2)]
+        for link in (PALM, 3, 6):                        # a box, a proximal and a distal capsule
+            bound = col.clearance([link], pose[None])[0]
+            true = _exact_distance(col, link, pose)
+            excess.append(bound - true)
+            useful += bound > 0.5 * true > 0.005
+    assert max(excess) <= 1e-9
+    # and it is no empty bound: above the table and beside the bodies it is most of the way
+    assert useful > 150
+
+
+def test_clearance_of_a_finger_above_a_table_is_its_height():
+    # a box body's own axes are among the directions: its bound is exact along them
+    slab = trimesh.creation.box((1.0, 1.0, 0.02))
+    slab.apply_translation([0.0, 0.0, -0.01])
+    col = ObjectCollider([slab, trimesh.creation.box((0.05, 0.05, 0.05))
+                          .apply_translation([0.3, 0.3, 0.025])])
+    hand = BarrettHand()
+    pose = np.eye(4)
+    pose[:3, 3] = [-0.2, -0.2, 0.05]            # a capsule standing upright, 5 cm up
+    r, length = hand.link_shapes()[6].size
+    expected = 0.05 - 0.5 * length - r
+    np.testing.assert_allclose(col.clearance([6], pose[None]), [expected], atol=2e-6)
+
+
+def test_bodies_collide_as_one_mesh(sphere):
+    # giving the bodies apart changes no query: the collider collides their union
+    hand = BarrettHand()
+    slab = trimesh.creation.box((0.5, 0.5, 0.02))
+    slab.apply_translation([0.0, 0.0, 1.0 - R - 0.01])
+    apart = ObjectCollider([sphere.mesh, slab])
+    joined = ObjectCollider(trimesh.util.concatenate([sphere.mesh, slab]))
+    np.testing.assert_array_equal(apart.mesh.vertices, joined.mesh.vertices)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        pose = palm_above(sphere, rng.uniform(-0.02, 0.02))
+        poses = hand.link_poses(HandConfig(rng.uniform(0, 1.5)), pose)
+        np.testing.assert_array_equal(apart.collisions(poses), joined.collisions(poses))
+        np.testing.assert_array_equal(apart.links_collide(np.arange(9), poses),
+                                      joined.collisions(poses))
+
+
+def test_bad_bodies():
+    with pytest.raises(InputError, match="non-empty sequence"):
+        ObjectCollider([])
+    with pytest.raises(InputError, match="trimesh.Trimesh"):
+        ObjectCollider([trimesh.creation.box(), "box.stl"])

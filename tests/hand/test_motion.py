@@ -113,3 +113,67 @@ def test_close_to_a_target():
     target = HandConfig(0.0, [0.5, 1.0, 1.5], [0.3, 0.2, 0.6])
     cfg = auto_grasp(far, np.eye(4), HandConfig(0.0), target=target)
     np.testing.assert_allclose(cfg.to_array(), target.to_array(), atol=1e-12)
+
+
+class EveryStep(ObjectCollider):
+    """The same collider with a clearance bound that rules nothing out: GraspIt!'s loop,
+    every step queried."""
+
+    def clearance(self, links, poses):
+        return np.zeros(len(np.atleast_1d(links)))
+
+
+def _guarded_grasps(collider, rng, n, target=None, **kw):
+    out = []
+    centre, radius = collider.center, collider.radius
+    for _ in range(n):
+        d = rng.normal(size=3)
+        d /= np.linalg.norm(d)
+        start = palm_pose_from_approach(centre + d * (radius + 0.2), -d, rng.uniform(0, np.pi))
+        shaped = HandConfig(rng.uniform(0, np.pi / 2), np.full(3, rng.choice([0.0, 1.2])))
+        pose, touched = approach_to_contact(collider, start, shaped, 2 * radius + 0.2)
+        out.append((pose, touched, auto_grasp(collider, pose, shaped, target=target, **kw)))
+    return out
+
+
+@pytest.mark.parametrize("name", ["065-b_cups", "030_fork"])
+def test_steps_passed_over_are_the_steps_that_touch_nothing(ycb_dir, name):
+    # the bound only lets the motions skip queries: the hand ends where checking every step
+    # puts it, bit for bit, on a cup (a handle to reach into) and a fork (thin tines), on
+    # a table, with and without breakaway and towards a target; and with far fewer queries
+    mesh = trimesh.load(ycb_dir / f"{name}.stl", force="mesh")
+    slab = trimesh.creation.box((1.0, 1.0, 0.02))
+    slab.apply_translation([*mesh.bounds.mean(axis=0)[:2], mesh.bounds[0, 2] - 0.01])
+    fast, slow = ObjectCollider([mesh, slab]), EveryStep([mesh, slab])
+    target = HandConfig(0.0, [1.0, 1.4, 0.8], [0.4, 0.5, 0.3])
+    for kw in ({}, {"breakaway": False, "step": 0.02}, {"target": target}):
+        a = _guarded_grasps(fast, np.random.default_rng(5), 12, **kw)
+        b = _guarded_grasps(slow, np.random.default_rng(5), 12, **kw)
+        for (pa, ta, ca), (pb, tb, cb) in zip(a, b):
+            np.testing.assert_array_equal(pa, pb)
+            assert ta == tb
+            np.testing.assert_array_equal(ca.to_array(), cb.to_array())
+    assert fast.n_queries < 0.5 * slow.n_queries
+
+
+def test_free_passes_step_the_joints_as_numpy_does():
+    from visuotactile.hand.motion import _free_passes
+
+    rng = np.random.default_rng(0)
+    p, d = rng.uniform(0, 1, 3), rng.uniform(0, 0.3, 3)
+    vp, vd = np.full(3, 0.01), np.full(3, 0.01 / 3)
+    p_end, d_end = np.array([2.44, 1.0, 2.44]), np.array([0.81, 0.81, 0.2])
+    p_on, d_on = np.ones(3, bool), np.ones(3, bool)
+    q, e, q_on, e_on = _free_passes(250, p, d, p_on, d_on, vp, vd, p_end, d_end, True)
+    # numpy, step by step: the joints_at(1.0) of auto_grasp and its end checks
+    for _ in range(250):
+        tau = np.where(p_on, np.minimum(1.0, (p_end - p) / vp), 0.0)
+        p = np.where(p_on, np.minimum(p + tau * vp, p_end), p)
+        d = np.where(d_on, np.minimum(d + np.where(p_on, tau, 1.0) * vd, d_end), d)
+        reached = p_on & (p >= p_end - 1e-12)
+        p_on, d_on = p_on & ~reached, d_on & ~reached & ~(d >= d_end - 1e-12)
+    np.testing.assert_array_equal(q, p)
+    np.testing.assert_array_equal(e, d)
+    np.testing.assert_array_equal(q_on, p_on)
+    np.testing.assert_array_equal(e_on, d_on)
+    assert not q_on[1] and q[1] == 1.0                  # finger 2 reached its end on the way

@@ -675,8 +675,8 @@ def _grasp_object(oi, name, mesh, views, seed, sensing, methods, n_execute, n_di
         if camera_pose is not None:
             # the true table plane in the camera frame (see the module docstring)
             table = plane_from_camera_pose(camera_pose)
-            obstacles = ObjectCollider(trimesh.util.concatenate(
-                [view.truth_mesh, table_slab(table, view.truth_mesh.bounds.mean(axis=0))]))
+            obstacles = ObjectCollider(
+                [view.truth_mesh, table_slab(table, view.truth_mesh.bounds.mean(axis=0))])
             lift_options["table"] = table
         frictions = trial_friction([seed, oi], view.view, n_trials)
         posed = None if pieces is None else _posed(pieces, view.observation.object_to_camera)

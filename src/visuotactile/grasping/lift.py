@@ -248,6 +248,28 @@ def solid_pieces(pieces) -> list:
     raise InputError("the object's convex pieces enclose no volume; a lift needs a solid object")
 
 
+#: what the lift test derives from the last few sets of pieces it lifted alone (their joint
+#: hull, the collider the fingers re-close on), newest last: the lift check tries a
+#: completion's grasps one after another on the same pieces, and building these again for
+#: each was a tenth of its time
+_RECENT_PIECES: dict = {}
+_RECENT_KEPT = 4
+
+
+def _derived(pieces, name, build):
+    """``build()``, kept while the same pieces (the same objects, unchanged) come back."""
+    # an entry holds the pieces themselves, so their ids cannot be reused while it lasts;
+    # their hashes change if they are edited in place
+    key = tuple((id(p), hash(p)) for p in pieces)
+    entry = _RECENT_PIECES.pop(key, None) or {"pieces": list(pieces)}
+    _RECENT_PIECES[key] = entry
+    while len(_RECENT_PIECES) > _RECENT_KEPT:
+        del _RECENT_PIECES[next(iter(_RECENT_PIECES))]
+    if name not in entry:
+        entry[name] = build()
+    return entry[name]
+
+
 def hand_object_spec(hand: BarrettHand, pieces, pose, config: HandConfig, mass: float = 0.25,
                      friction: float = FRICTION, finger_torque: float = 1.5,
                      table=None, gravity=(0.0, 0.0, 0.0)):
@@ -287,7 +309,7 @@ def hand_object_spec(hand: BarrettHand, pieces, pose, config: HandConfig, mass: 
     import mujoco
 
     pieces = solid_pieces(pieces)
-    hull = trimesh.util.concatenate(pieces).convex_hull
+    hull = _derived(pieces, "hull", lambda: trimesh.util.concatenate(pieces).convex_hull)
     if hull.volume > 1e-12:
         com = hull.center_mass
         inertia = hull.moment_inertia * (mass / hull.mass)
@@ -490,10 +512,14 @@ def lift_test(pieces, pose, config: HandConfig, hand: BarrettHand | None = None,
     # re-close kinematically on the pieces MuJoCo will collide with, which bulge slightly
     # past the scanned surface, so the simulation starts touching and not interpenetrating;
     # on a table the fingers stop on the table top too
-    body = trimesh.util.concatenate(pieces)
-    obstacles = body if table is None else trimesh.util.concatenate(
-        [body, table_slab(table, body.bounds.mean(axis=0))])
-    collider = ObjectCollider(obstacles, hand)
+    def obstacles() -> ObjectCollider:
+        # the convex pieces kept apart: each bounds the hand's clearance by its own hull
+        slab = [] if table is None else [
+            table_slab(table, trimesh.util.concatenate(pieces).bounds.mean(axis=0))]
+        return ObjectCollider(pieces + slab, hand)
+
+    key = ("collider", hand, None if table is None else tuple(np.asarray(table).tolist()))
+    collider = _derived(pieces, key, obstacles)
     back = pose.copy()
     back[:3, 3] -= 0.03 * pose[:3, 2]
     # the hand re-approaches in the posture it approached with (a pre-shape on a table)

@@ -427,10 +427,7 @@ def plan_grasps(mesh, n_directions: int = 32, spreads=DEFAULT_SPREADS, rolls=DEF
     center, radius = object_frame(collider.mesh)
     obstacles = None
     if plane is not None:
-        import trimesh
-
-        obstacles = ObjectCollider(trimesh.util.concatenate(
-            [collider.mesh, table_slab(plane, center)]), hand)
+        obstacles = ObjectCollider([collider.mesh, table_slab(plane, center)], hand)
     grasps = []
     for direction, roll, spread, preshape, skipped in candidate_hands(
             center, radius, n_directions, rolls, spreads, preshapes, hand, plane):

@@ -12,6 +12,11 @@ threshold.  Each contact's normal is the link's surface normal there (reversed, 
 out of the object): for a convex link touching a surface that is the common normal, it stays
 right at the object's edges and corners and on scans with flipped or missing triangles, and
 fcl's own contact normals between a primitive and a triangle soup are not reliable.
+
+:meth:`ObjectCollider.clearance` gives a cheap lower bound on a link's distance to the object
+(separating axes against the support of each body along a fixed set of directions), so
+that the guarded motions of :mod:`visuotactile.hand.motion` can pass over steps that cannot
+touch anything without querying fcl at each.
 """
 from __future__ import annotations
 
@@ -37,6 +42,13 @@ _MIN_SEPARATION = 0.01
 #: most point contacts kept per link: the corners of a box's flat patch, the two ends of a
 #: capsule's line of contact
 _PATCH_POINTS = {"box": 4, "capsule": 2}
+#: subdivisions of the icosphere whose vertices are the separating directions of
+#: :meth:`ObjectCollider.clearance` (2: 162 directions, none more than about 9 degrees from
+#: any unit vector); each body adds its own principal axes, which make a box's bound exact
+_CLEARANCE_SUBDIVISIONS = 2
+#: margin taken off every clearance bound, metres: fcl may call primitives this close (far
+#: below the contact threshold) colliding
+_CLEARANCE_MARGIN = 1e-6
 
 
 @dataclass(frozen=True)
@@ -81,7 +93,8 @@ def _bounding_radius(shape) -> float:
 
 def _as_mesh(mesh) -> trimesh.Trimesh:
     if not isinstance(mesh, trimesh.Trimesh):
-        raise InputError(f"object must be a trimesh.Trimesh; got {type(mesh).__name__}")
+        raise InputError(f"object must be a trimesh.Trimesh or a sequence of them; "
+                         f"got {type(mesh).__name__}")
     if len(mesh.faces) == 0:
         raise InputError("object mesh has 0 faces; need a surface to collide with")
     if not np.all(np.isfinite(mesh.vertices)):
@@ -89,13 +102,34 @@ def _as_mesh(mesh) -> trimesh.Trimesh:
     return mesh
 
 
+def _as_bodies(mesh) -> list:
+    if isinstance(mesh, trimesh.Trimesh):
+        return [_as_mesh(mesh)]
+    if isinstance(mesh, (list, tuple)) and len(mesh) > 0:
+        return [_as_mesh(m) for m in mesh]
+    raise InputError(f"object must be a trimesh.Trimesh or a non-empty sequence of them; "
+                     f"got {type(mesh).__name__}")
+
+
+def _support(vertices: np.ndarray, directions: np.ndarray):
+    """Separating directions of one body: the shared ones plus its principal axes, each with
+    the body's support (largest extent) along it."""
+    centred = vertices - vertices.mean(axis=0)
+    # principal axes: for a box (a table slab) its face normals, which make its bound exact
+    _, axes = np.linalg.eigh(centred.T @ centred)
+    dirs = np.vstack([directions, axes.T, -axes.T])
+    return dirs, (vertices @ dirs.T).max(axis=0)
+
+
 class ObjectCollider:
     """An object mesh ready for collision queries against the hand's links.
 
     Parameters
     ----------
-    mesh : trimesh.Trimesh
-        The object, in the frame the hand poses are given in (need not be watertight).
+    mesh : trimesh.Trimesh or sequence of trimesh.Trimesh
+        The object, in the frame the hand poses are given in (need not be watertight); or
+        several bodies the hand stops on alike (an object and its table), collided as one
+        mesh.  Giving the bodies apart, not concatenated, keeps :meth:`clearance` tight.
     hand : BarrettHand, optional
         The hand whose primitives are queried; the default BH8-280 if omitted.
     threshold : float
@@ -109,7 +143,8 @@ class ObjectCollider:
 
     def __init__(self, mesh, hand: BarrettHand | None = None,
                  threshold: float = CONTACT_THRESHOLD):
-        self.mesh = _as_mesh(mesh)
+        bodies = _as_bodies(mesh)
+        self.mesh = bodies[0] if len(bodies) == 1 else trimesh.util.concatenate(bodies)
         self.hand = hand if hand is not None else BarrettHand()
         self.threshold = float(threshold)
         vertices = np.ascontiguousarray(self.mesh.vertices, dtype=np.float64)
@@ -127,6 +162,20 @@ class ObjectCollider:
         shapes = self.hand.link_shapes()
         grown = self.hand.link_shapes(inflate=self.threshold)
         self._links = [fcl.CollisionObject(_fcl_geometry(s), fcl.Transform()) for s in shapes]
+        # the links' support functions for clearance(): half extents along the link's own
+        # axes plus a radius (a box: its half sizes and 0; a capsule: half its segment
+        # along z and its radius)
+        self._link_half = np.array([0.5 * np.asarray(s.size) if s.kind == "box"
+                                    else (0.0, 0.0, 0.5 * s.size[1]) for s in shapes])
+        self._link_round = np.array([0.0 if s.kind == "box" else s.size[0] for s in shapes])
+        directions = trimesh.creation.icosphere(subdivisions=_CLEARANCE_SUBDIVISIONS).vertices
+        directions = directions / np.linalg.norm(directions, axis=1, keepdims=True)
+        supports = [_support(np.asarray(b.vertices, dtype=np.float64), directions)
+                    for b in bodies]
+        # all bodies' directions stacked, each body's rows starting at _body_rows
+        self._dirs = np.vstack([d for d, _ in supports])
+        self._body_support = np.concatenate([h for _, h in supports])
+        self._body_rows = np.cumsum([0] + [len(h) for _, h in supports[:-1]])
         self._grown = [fcl.CollisionObject(_fcl_geometry(s), fcl.Transform()) for s in grown]
         self._link_radius = np.array([_bounding_radius(s) for s in grown])
         self._request = fcl.CollisionRequest()
@@ -174,10 +223,73 @@ class ObjectCollider:
         r = self.radius + self._link_radius[link]
         return float(d @ d) <= r * r
 
+    def clearance(self, links, poses: np.ndarray) -> np.ndarray:
+        """Lower bounds on the distances from links to the object, metres.
+
+        Each bound is a separating-axis bound: along a unit direction n, the link lies at
+        least ``min(n . link) - max(n . body)`` from a body, for the best of the shared
+        directions and the body's principal axes, and the nearest body counts.  It is 0
+        wherever no direction separates the link from a body's convex hull (a finger inside
+        a handle), and nearly the true distance to a convex body.  Some 20 microseconds for
+        a hand's links, against some 300 for one of fcl's exact distance queries.
+
+        Parameters
+        ----------
+        links : sequence of int
+            Indices into ``hand.LINK_NAMES``.
+        poses : (len(links), 4, 4) float
+            Their poses, in the mesh frame.
+
+        Returns
+        -------
+        (len(links),) float
+            Never more than the true distance, never negative.
+        """
+        links = np.asarray(links, dtype=int)
+        poses = np.asarray(poses, dtype=np.float64).reshape(-1, 4, 4)
+        centres, rotations = poses[:, :3, 3], poses[:, :3, :3]
+        # a link's support along n: the sum over its axes of half extent * |n . axis|
+        along = np.abs(self._dirs @ rotations)                       # (L, K, 3)
+        reach = (along @ self._link_half[links][:, :, None])[..., 0]
+        lower = centres @ self._dirs.T - reach - self._link_round[links][:, None]
+        lower -= self._body_support
+        # the best direction for each body, the nearest body
+        gap = np.maximum.reduceat(lower, self._body_rows, axis=1).min(axis=1)
+        return np.maximum(gap - _CLEARANCE_MARGIN, 0.0)
+
     def link_collides(self, link: int, pose: np.ndarray) -> bool:
         """Whether one link, at ``pose`` (4x4, mesh frame), intersects the object."""
         if not self.near(link, pose):
             return False
+        return self._narrow(link, pose)
+
+    def links_collide(self, links, poses: np.ndarray, first: bool = False) -> np.ndarray:
+        """Which of several links intersect the object (the broad phase for all at once).
+
+        Parameters
+        ----------
+        links : sequence of int
+        poses : (len(links), 4, 4) float
+            In the mesh frame.
+        first : bool
+            Stop at the first link that collides (the rest come back False).
+
+        Returns
+        -------
+        (len(links),) bool
+        """
+        links = np.asarray(links, dtype=int)
+        poses = np.asarray(poses, dtype=np.float64).reshape(-1, 4, 4)
+        d = poses[:, :3, 3] - self.center
+        reach = self.radius + self._link_radius[links]
+        out = np.zeros(len(links), dtype=bool)
+        for k in np.flatnonzero(np.einsum("ij,ij->i", d, d) <= reach * reach):
+            out[k] = self._narrow(int(links[k]), poses[k])
+            if first and out[k]:
+                break
+        return out
+
+    def _narrow(self, link: int, pose: np.ndarray) -> bool:
         obj = self._links[link]
         obj.setRotation(pose[:3, :3])
         obj.setTranslation(pose[:3, 3])
@@ -203,8 +315,8 @@ class ObjectCollider:
 
     def any_collision(self, poses: np.ndarray, links=None) -> bool:
         """Whether any of ``links`` intersects the object (stops at the first hit)."""
-        links = range(len(self._links)) if links is None else links
-        return any(self.link_collides(i, poses[i]) for i in links)
+        links = np.arange(len(self._links)) if links is None else np.asarray(links, dtype=int)
+        return bool(self.links_collide(links, np.asarray(poses)[links], first=True).any())
 
     def contacts(self, poses: np.ndarray, links=None) -> Contacts:
         """Point contacts of the links lying within the contact threshold of the object.

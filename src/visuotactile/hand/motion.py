@@ -14,6 +14,13 @@ on the true object (docs/architecture.md, section 8):
   with *breakaway*, the distal joint keeps closing until it touches or reaches its limit.
   Fingers also stop when they run into each other.
 
+Both take GraspIt!'s fixed steps, but check for collision only where one could happen: a
+lower bound on every moving link's distance to the object
+(:meth:`~visuotactile.hand.collision.ObjectCollider.clearance`) and to the other fingers,
+over an upper bound on how far a step moves any of its points, tells how many of the next
+steps are free, and those are taken without a query.  The steps, and so the result, are
+the same as checking every one (``tests/hand/test_motion.py``); the queries are fewer.
+
 Both work on a :class:`~visuotactile.hand.collision.ObjectCollider`, built once per
 object.
 """
@@ -26,6 +33,11 @@ from .collision import ObjectCollider, segment_distances
 from .kinematics import DISTAL_LINKS, PROXIMAL_LINKS, HandConfig
 
 __all__ = ["approach_to_contact", "auto_grasp", "APPROACH_STEP", "JOINT_STEP"]
+
+#: passes a link whose clearance bound came out 0 waits before it is bounded again (it is
+#: queried meanwhile): a link resting on the object keeps its bound at 0, and bounding it
+#: at every pass would cost more than it saves
+_RETRY = 3
 
 #: palm travel per approach step, metres (GraspIt!)
 APPROACH_STEP = 0.010
@@ -88,8 +100,20 @@ def approach_to_contact(collider: ObjectCollider, pose, config: HandConfig,
         return pose.copy(), True
     s = 0.0
     tol = 0.5 * collider.threshold
+    links = np.arange(len(local))
+    free = 0
     while s < max_distance:
         nxt = min(s + step, max_distance)
+        if free == 0:
+            # every link moves by exactly one step: the next steps shorter in all than
+            # the links' clearance cannot reach the object
+            poses = start.copy()
+            poses[:, :3, 3] += s * axis
+            free = _free_steps(float(collider.clearance(links, poses).min()), step)
+        if free > 0:
+            free -= 1
+            s = nxt
+            continue
         if collides(nxt):
             lo, hi = s, nxt
             while hi - lo > tol:
@@ -156,6 +180,8 @@ def auto_grasp(collider: ObjectCollider, pose, config: HandConfig, target: HandC
     distal_follows = target is None
 
     reach_p, reach_d = hand.proximal_reach(), hand.distal_reach()
+    reach_link = hand.proximal_link + hand.proximal_radius
+    link_ids = np.array([PROXIMAL_LINKS, DISTAL_LINKS]).T          # (finger, proximal/distal)
     tol = 0.5 * collider.threshold
     r_links = np.array([hand.proximal_radius, hand.distal_radius])
     cap_half = np.array([0.5 * hand.proximal_link, 0.5 * (hand.distal_link - hand.distal_radius)])
@@ -173,34 +199,83 @@ def auto_grasp(collider: ObjectCollider, pose, config: HandConfig, target: HandC
         dd = np.where(d_on, np.minimum(d + tau_d * vd, d_end), d)
         return pp, dd
 
-    def colliding(tau: float):
-        """Links (finger, 0 proximal / 1 distal) that collide after moving by ``tau`` steps."""
-        pp, dd = joints_at(tau)
-        hits = set()
-        segments = np.empty((3, 2, 2, 3))
-        for f in range(3):
-            local = hand.finger_link_poses(f, spread, pp[f], dd[f])
-            world = pose @ local
-            if p_on[f] and collider.link_collides(PROXIMAL_LINKS[f], world[0]):
-                hits.add((f, 0))
-            if (p_on[f] or d_on[f]) and collider.link_collides(DISTAL_LINKS[f], world[1]):
-                hits.add((f, 1))
-            if pairs:
-                centre, axis = local[:, :3, 3], local[:, :3, 2]
-                segments[f, :, 0] = centre - cap_half[:, None] * axis
-                segments[f, :, 1] = centre + cap_half[:, None] * axis
-        if pairs:
+    last = {}
+
+    def finger_links(pp, dd):
+        """Palm-frame poses (3, 2, 4, 4) and axis segments (3, 2, 2, 3) of the fingers' links."""
+        key = (pp.tobytes(), dd.tobytes())
+        if last.get("key") != key:
+            # kept for one state: a free step's links are the next state's
+            local = np.stack([hand.finger_link_poses(f, spread, pp[f], dd[f]) for f in range(3)])
+            centre, axis = local[..., :3, 3], local[..., :3, 2]
+            reach = cap_half[None, :, None] * axis
+            last.update(key=key, links=(local, np.stack([centre - reach, centre + reach], axis=2)))
+        return last["links"]
+
+    def colliding(tau: float, which: np.ndarray, fingers: bool):
+        """Links (finger, 0 proximal / 1 distal) that collide after moving by ``tau`` steps,
+        of the links ``which`` (3, 2) and, where ``fingers``, between the fingers."""
+        local, segments = finger_links(*joints_at(tau))
+        touching = collider.links_collide(link_ids[which], (pose @ local)[which])
+        hits = {(int(f), int(k)) for f, k in np.argwhere(which)[touching]}
+        if fingers:
             hits |= _finger_contacts(segments, r_links, pairs, p_on | d_on, joints0, outward)
         return hits
 
-    for _ in range(100000):          # a safety net: every pass advances or stops a joint
+    def link_steps(stale: np.ndarray) -> np.ndarray:
+        """Passes that surely keep each of the ``stale`` links (3, 2) off the object, from
+        ``p``, ``d``."""
+        local, _ = finger_links(p, d)
+        gaps = collider.clearance(link_ids[stale], (pose @ local)[stale])
+        # each link's own bound on a pass's travel: the proximal link's points lie within
+        # its length and radius of the proximal joint, the distal link's move with both
+        step_p, step_d = np.where(p_on, vp, 0.0), np.where(d_on, vd, 0.0)
+        travel = np.stack([step_p * reach_link, step_p * reach_p + step_d * reach_d], axis=1)
+        return _free_steps(gaps, travel[stale])
+
+    def finger_steps(travel: float) -> int:
+        """Passes that surely keep the fingers off each other, from ``p``, ``d``."""
+        _, segments = finger_links(p, d)
+        # two fingers close on each other by at most twice one finger's travel
+        return _free_steps(0.5 * _finger_clearance(segments, r_links, pairs, p_on | d_on), travel)
+
+    # passes known to keep each link (finger, proximal / distal) off the object, and the
+    # fingers off each other: only the links not known free are queried, so a finger that
+    # touched in the approach does not hold up the others; a link whose bound came out 0
+    # (it touches, or nearly) has it computed again only after RETRY passes
+    free = np.zeros((3, 2), dtype=int)
+    retry = np.zeros((3, 2), dtype=int)
+    free_fingers = 0 if pairs else 1 << 30
+    for n_pass in range(100000):     # a safety net: every pass advances or stops a joint
         moving = p_on | d_on
         if not moving.any():
             break
         # the farthest any finger point moves in one full step bounds the bisection
         travel = float(np.max(np.where(p_on, vp, 0.0) * reach_p
                               + np.where(d_on, vd, 0.0) * reach_d))
-        hits = colliding(1.0)
+        checked = np.stack([p_on, moving], axis=1)               # the links that move
+        stale = checked & (free == 0) & (retry <= n_pass)
+        if stale.any():
+            free[stale] = link_steps(stale)
+            retry[stale & (free == 0)] = n_pass + _RETRY
+        if free_fingers == 0:
+            free_fingers = finger_steps(travel)
+        unsure = checked & (free == 0)
+        fingers = free_fingers == 0
+        if not (unsure.any() or fingers):
+            # the next passes are all free: take them at once, in plain floats (the same
+            # arithmetic as joints_at, step by step, so the joints come out the same)
+            k = int(min(free[checked].min(), free_fingers))
+            p, d, p_on, d_on = _free_passes(k, p, d, p_on, d_on, vp, vd, p_end, d_end,
+                                            distal_follows)
+            np.maximum(free - k, 0, out=free)
+            free_fingers = max(free_fingers - k, 0)
+            continue
+        hits = colliding(1.0, unsure, fingers)
+        # every pass moves no point further than its travel, a bisected one too, and joints
+        # that stop (on a contact, at their ends) only shorten it: the counts stay valid
+        np.maximum(free - 1, 0, out=free)
+        free_fingers = max(free_fingers - 1, 0)
         if not hits:
             p, d = joints_at(1.0)
             reached_p = p_on & (p >= p_end - 1e-12)
@@ -212,7 +287,7 @@ def auto_grasp(collider: ObjectCollider, pose, config: HandConfig, target: HandC
         lo, hi = 0.0, 1.0
         while (hi - lo) * travel > tol:
             mid = 0.5 * (lo + hi)
-            h = colliding(mid)
+            h = colliding(mid, unsure, fingers)
             if h:
                 hi, hits = mid, h
             else:
@@ -223,6 +298,40 @@ def auto_grasp(collider: ObjectCollider, pose, config: HandConfig, target: HandC
             if link == 1 or not breakaway:
                 d_on[f] = False
     return HandConfig(spread, p, d)
+
+
+def _free_passes(k: int, p, d, p_on, d_on, vp, vd, p_end, d_end, distal_follows: bool):
+    """``k`` closing steps known to touch nothing: :func:`auto_grasp`'s ``joints_at(1.0)``
+    and its end-of-travel checks, ``k`` times, in Python floats (IEEE doubles, as numpy's
+    float64: the same values, bit for bit, at a fraction of numpy's cost per tiny array)."""
+    p, d = p.tolist(), d.tolist()
+    p_on, d_on = p_on.tolist(), d_on.tolist()
+    vp, vd, p_end, d_end = vp.tolist(), vd.tolist(), p_end.tolist(), d_end.tolist()
+    for _ in range(k):
+        if not any(p_on) and not any(d_on):
+            break
+        for f in range(3):
+            tau_p = min(1.0, (p_end[f] - p[f]) / vp[f]) if p_on[f] else 0.0
+            tau_d = tau_p if p_on[f] and distal_follows else 1.0
+            if p_on[f]:
+                p[f] = min(p[f] + tau_p * vp[f], p_end[f])
+            if d_on[f]:
+                d[f] = min(d[f] + tau_d * vd[f], d_end[f])
+            if p_on[f] and p[f] >= p_end[f] - 1e-12:
+                p_on[f] = False
+                if distal_follows:
+                    d_on[f] = False
+            if d_on[f] and d[f] >= d_end[f] - 1e-12:
+                d_on[f] = False
+    return np.array(p), np.array(d), np.array(p_on), np.array(d_on)
+
+
+def _free_steps(gap, travel):
+    """Steps of at most ``travel`` (> 0) each that surely stay short of ``gap`` (strictly),
+    elementwise over arrays (an int array), or for one gap and travel (an int)."""
+    n = np.ceil(np.asarray(gap, dtype=np.float64) / travel) - 1.0
+    n = np.where(n > 0.0, np.minimum(n, float(1 << 30)), 0.0).astype(int)
+    return int(n) if n.ndim == 0 else n
 
 
 def _finger_pairs(hand, spread: float):
@@ -259,6 +368,19 @@ def _finger_pairs(hand, spread: float):
         half = r / sin + r
         out.append((i, j, ((ti, half), (tj, half))))
     return out
+
+
+def _finger_clearance(segments: np.ndarray, radii: np.ndarray, pairs, moving: np.ndarray) -> float:
+    """Least gap between the capsules of two fingers that can meet, one of them moving."""
+    rows = [(i, a, j, b) for i, j, _ in pairs if moving[i] or moving[j]
+            for a in (0, 1) for b in (0, 1)]
+    if not rows:
+        return np.inf
+    idx = np.array(rows)
+    s1 = segments[idx[:, 0], idx[:, 1]]
+    s2 = segments[idx[:, 2], idx[:, 3]]
+    dist = segment_distances(s1[:, 0], s1[:, 1], s2[:, 0], s2[:, 1])
+    return float(np.min(dist - radii[idx[:, 1]] - radii[idx[:, 3]])) - 1e-9
 
 
 def _finger_contacts(segments: np.ndarray, radii: np.ndarray, pairs, moving: np.ndarray,

@@ -29,7 +29,6 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-import trimesh
 
 from ..errors import InputError
 from ..hand.clearance import hand_clearance
@@ -200,7 +199,7 @@ def table_obstacles(collider: ObjectCollider, table) -> ObjectCollider:
         Of the object's mesh and a table slab under it (:func:`visuotactile.plane.table_slab`).
     """
     slab = table_slab(check_plane(table), collider.center)
-    return ObjectCollider(trimesh.util.concatenate([collider.mesh, slab]), collider.hand)
+    return ObjectCollider([collider.mesh, slab], collider.hand)
 
 
 def random_moves(collider: ObjectCollider, camera_position, n_moves: int, rng,
