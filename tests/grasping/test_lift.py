@@ -51,6 +51,21 @@ def test_lift_is_deterministic(box):
     assert a == b
 
 
+def test_a_shape_edited_in_place_is_not_lifted_as_it_was(box):
+    # the lift test keeps what it derives from a shape's pieces (the collider the fingers
+    # re-close on) across the lift check's grasps; a piece moved in place between two lifts
+    # must be lifted as a fresh copy of it is, not as it was
+    col = ObjectCollider(box)
+    g = grasp_from_approach(col, [1.0, 0.0, 0.0], 0.0, 0.0)
+    piece = box.copy()
+    first = lift_test([piece], g.pose, g.config, gravity=(0, 0, 9.81))
+    assert first == lift_test([piece], g.pose, g.config, gravity=(0, 0, 9.81))
+    piece.apply_translation([0.0, 0.006, 0.0])          # the fingers now meet it elsewhere
+    moved = lift_test([piece], g.pose, g.config, gravity=(0, 0, 9.81))
+    assert moved == lift_test([piece.copy()], g.pose, g.config, gravity=(0, 0, 9.81))
+    assert moved != first
+
+
 def test_a_plate_touched_from_one_side_falls():
     # the hand comes from below a wide plate: its fingertips touch the plate's underside
     # and nothing reaches round it, so lifting it against gravity pulls it out of the hand

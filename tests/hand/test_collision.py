@@ -108,8 +108,9 @@ def test_clearance_never_exceeds_the_true_distance():
             excess.append(bound - true)
             useful += bound > 0.5 * true > 0.005
     assert max(excess) <= 1e-9
-    # and it is no empty bound: above the table and beside the bodies it is most of the way
-    assert useful > 150
+    # and it is no empty bound: of the some 400 poses 5 mm or more from every body, nearly
+    # all get over half their distance (the median, 0.997 of it)
+    assert useful > 350
 
 
 def test_clearance_of_a_finger_above_a_table_is_its_height():
