@@ -177,3 +177,12 @@ def test_free_passes_step_the_joints_as_numpy_does():
     np.testing.assert_array_equal(q_on, p_on)
     np.testing.assert_array_equal(e_on, d_on)
     assert not q_on[1] and q[1] == 1.0                  # finger 2 reached its end on the way
+
+
+def test_a_step_that_is_not_positive_is_refused():
+    col = box_collider((0.03, 0.06, 0.1))
+    start, open_hand = from_above(col)
+    with pytest.raises(InputError, match="positive number of metres"):
+        approach_to_contact(col, start, open_hand, max_distance=0.3, step=0.0)
+    with pytest.raises(InputError, match="positive number of radians"):
+        auto_grasp(col, start, open_hand, step=-0.01)

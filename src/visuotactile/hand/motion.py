@@ -45,6 +45,12 @@ APPROACH_STEP = 0.010
 JOINT_STEP = 0.01
 
 
+def _check_step(step: float, unit: str) -> float:
+    if not (np.isfinite(step) and step > 0):
+        raise InputError(f"the step must be a positive number of {unit}; got {step}")
+    return float(step)
+
+
 def _check_pose(pose) -> np.ndarray:
     pose = np.asarray(pose, dtype=np.float64)
     if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
@@ -79,6 +85,7 @@ def approach_to_contact(collider: ObjectCollider, pose, config: HandConfig,
         in which case it does not move).
     """
     pose = _check_pose(pose)
+    step = _check_step(step, "metres")
     if not (np.isfinite(max_distance) and max_distance >= 0):
         raise InputError(f"max_distance must be a non-negative number of metres; "
                          f"got {max_distance}")
@@ -156,6 +163,7 @@ def auto_grasp(collider: ObjectCollider, pose, config: HandConfig, target: HandC
         collider's contact threshold of the object.
     """
     pose = _check_pose(pose)
+    step = _check_step(step, "radians")
     hand = collider.hand
     config = hand.clip(config)
     spread = config.spread
