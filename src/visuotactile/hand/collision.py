@@ -46,6 +46,8 @@ _PATCH_POINTS = {"box": 4, "capsule": 2}
 #: :meth:`ObjectCollider.clearance` (2: 162 directions, none more than about 9 degrees from
 #: any unit vector); each body adds its own principal axes, which make a box's bound exact
 _CLEARANCE_SUBDIVISIONS = 2
+#: vertices per block when a body's support is computed (about 90 MB of products at a time)
+_SUPPORT_BLOCK = 1 << 16
 #: margin taken off every clearance bound, metres: fcl may call primitives this close (far
 #: below the contact threshold) colliding
 _CLEARANCE_MARGIN = 1e-6
@@ -118,7 +120,12 @@ def _support(vertices: np.ndarray, directions: np.ndarray):
     # principal axes: for a box (a table slab) its face normals, which make its bound exact
     _, axes = np.linalg.eigh(centred.T @ centred)
     dirs = np.vstack([directions, axes.T, -axes.T])
-    return dirs, (vertices @ dirs.T).max(axis=0)
+    # in blocks, so a scan of millions of vertices needs no (V, K) array at once
+    support = np.full(len(dirs), -np.inf)
+    for start in range(0, len(vertices), _SUPPORT_BLOCK):
+        block = vertices[start:start + _SUPPORT_BLOCK] @ dirs.T
+        np.maximum(support, block.max(axis=0), out=support)
+    return dirs, support
 
 
 class ObjectCollider:
