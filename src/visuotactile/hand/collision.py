@@ -20,6 +20,7 @@ touch anything without querying fcl at each.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import fcl
@@ -113,6 +114,16 @@ def _as_bodies(mesh) -> list:
                      f"got {type(mesh).__name__}")
 
 
+@functools.lru_cache(maxsize=1)
+def _directions() -> np.ndarray:
+    """The shared separating directions of :meth:`ObjectCollider.clearance` (unit vectors),
+    made once: a grasp benchmark builds colliders by the hundred."""
+    directions = trimesh.creation.icosphere(subdivisions=_CLEARANCE_SUBDIVISIONS).vertices
+    directions = directions / np.linalg.norm(directions, axis=1, keepdims=True)
+    directions.flags.writeable = False
+    return directions
+
+
 def _support(vertices: np.ndarray, directions: np.ndarray):
     """Separating directions of one body: the shared ones plus its principal axes, each with
     the body's support (largest extent) along it."""
@@ -175,9 +186,7 @@ class ObjectCollider:
         self._link_half = np.array([0.5 * np.asarray(s.size) if s.kind == "box"
                                     else (0.0, 0.0, 0.5 * s.size[1]) for s in shapes])
         self._link_round = np.array([0.0 if s.kind == "box" else s.size[0] for s in shapes])
-        directions = trimesh.creation.icosphere(subdivisions=_CLEARANCE_SUBDIVISIONS).vertices
-        directions = directions / np.linalg.norm(directions, axis=1, keepdims=True)
-        supports = [_support(np.asarray(b.vertices, dtype=np.float64), directions)
+        supports = [_support(np.asarray(b.vertices, dtype=np.float64), _directions())
                     for b in bodies]
         # all bodies' directions stacked, each body's rows starting at _body_rows
         self._dirs = np.vstack([d for d, _ in supports])
@@ -317,8 +326,8 @@ class ObjectCollider:
         -------
         (len(links),) bool
         """
-        links = range(len(self._links)) if links is None else links
-        return np.array([self.link_collides(i, poses[i]) for i in links], dtype=bool)
+        links = np.arange(len(self._links)) if links is None else np.asarray(links, dtype=int)
+        return self.links_collide(links, np.asarray(poses)[links])
 
     def any_collision(self, poses: np.ndarray, links=None) -> bool:
         """Whether any of ``links`` intersects the object (stops at the first hit)."""

@@ -230,15 +230,18 @@ def auto_grasp(collider: ObjectCollider, pose, config: HandConfig, target: HandC
             hits |= _finger_contacts(segments, r_links, pairs, p_on | d_on, joints0, outward)
         return hits
 
-    def link_steps(stale: np.ndarray) -> np.ndarray:
+    def link_travel() -> np.ndarray:
+        """How far one full step moves any point of each link (3, 2), at most: the proximal
+        link's points lie within its length and radius of the proximal joint, the distal
+        link's move with both joints."""
+        step_p, step_d = np.where(p_on, vp, 0.0), np.where(d_on, vd, 0.0)
+        return np.stack([step_p * reach_link, step_p * reach_p + step_d * reach_d], axis=1)
+
+    def link_steps(stale: np.ndarray, travel: np.ndarray) -> np.ndarray:
         """Passes that surely keep each of the ``stale`` links (3, 2) off the object, from
-        ``p``, ``d``."""
+        ``p``, ``d``, the links moving at most ``travel`` (3, 2) a pass."""
         local, _ = finger_links(p, d)
         gaps = collider.clearance(link_ids[stale], (pose @ local)[stale])
-        # each link's own bound on a pass's travel: the proximal link's points lie within
-        # its length and radius of the proximal joint, the distal link's move with both
-        step_p, step_d = np.where(p_on, vp, 0.0), np.where(d_on, vd, 0.0)
-        travel = np.stack([step_p * reach_link, step_p * reach_p + step_d * reach_d], axis=1)
         return _free_steps(gaps, travel[stale])
 
     def finger_steps(travel: float) -> int:
@@ -258,13 +261,14 @@ def auto_grasp(collider: ObjectCollider, pose, config: HandConfig, target: HandC
         moving = p_on | d_on
         if not moving.any():
             break
-        # the farthest any finger point moves in one full step bounds the bisection
-        travel = float(np.max(np.where(p_on, vp, 0.0) * reach_p
-                              + np.where(d_on, vd, 0.0) * reach_d))
+        # the farthest any finger point (a distal link's) moves in one full step bounds the
+        # bisection
+        per_link = link_travel()
+        travel = float(np.max(per_link[:, 1]))
         checked = np.stack([p_on, moving], axis=1)               # the links that move
         stale = checked & (free == 0) & (retry <= n_pass)
         if stale.any():
-            free[stale] = link_steps(stale)
+            free[stale] = link_steps(stale, per_link)
             retry[stale & (free == 0)] = n_pass + _RETRY
         if free_fingers == 0:
             free_fingers = finger_steps(travel)
@@ -378,16 +382,25 @@ def _finger_pairs(hand, spread: float):
     return out
 
 
-def _finger_clearance(segments: np.ndarray, radii: np.ndarray, pairs, moving: np.ndarray) -> float:
-    """Least gap between the capsules of two fingers that can meet, one of them moving."""
-    rows = [(i, a, j, b) for i, j, _ in pairs if moving[i] or moving[j]
-            for a in (0, 1) for b in (0, 1)]
-    if not rows:
-        return np.inf
+def _link_pairs(pairs) -> list:
+    """Rows ``(i, a, j, b)``: link ``a`` of finger ``i`` against link ``b`` of finger ``j``."""
+    return [(i, a, j, b) for i, j in pairs for a in (0, 1) for b in (0, 1)]
+
+
+def _capsule_distances(segments: np.ndarray, rows: list):
+    """The rows as an index array, and the distances between their links' axis segments."""
     idx = np.array(rows)
     s1 = segments[idx[:, 0], idx[:, 1]]
     s2 = segments[idx[:, 2], idx[:, 3]]
-    dist = segment_distances(s1[:, 0], s1[:, 1], s2[:, 0], s2[:, 1])
+    return idx, segment_distances(s1[:, 0], s1[:, 1], s2[:, 0], s2[:, 1])
+
+
+def _finger_clearance(segments: np.ndarray, radii: np.ndarray, pairs, moving: np.ndarray) -> float:
+    """Least gap between the capsules of two fingers that can meet, one of them moving."""
+    rows = _link_pairs((i, j) for i, j, _ in pairs if moving[i] or moving[j])
+    if not rows:
+        return np.inf
+    idx, dist = _capsule_distances(segments, rows)
     return float(np.min(dist - radii[idx[:, 1]] - radii[idx[:, 3]])) - 1e-9
 
 
@@ -397,7 +410,7 @@ def _finger_contacts(segments: np.ndarray, radii: np.ndarray, pairs, moving: np.
     # extent of each finger along its own outward direction, from its proximal joint
     along = np.einsum("fabk,fk->fab", segments - bases[:, None, None, :], outward)
     lo, hi = along.min(axis=(1, 2)), along.max(axis=(1, 2))
-    rows = []
+    near = []
     for i, j, bands in pairs:
         if not (moving[i] or moving[j]):
             continue
@@ -405,13 +418,10 @@ def _finger_contacts(segments: np.ndarray, radii: np.ndarray, pairs, moving: np.
             (ci, wi), (cj, wj) = bands
             if hi[i] < ci - wi or lo[i] > ci + wi or hi[j] < cj - wj or lo[j] > cj + wj:
                 continue
-        rows.extend((i, a, j, b) for a in (0, 1) for b in (0, 1))
-    if not rows:
+        near.append((i, j))
+    if not near:
         return set()
-    idx = np.array(rows)
-    s1 = segments[idx[:, 0], idx[:, 1]]
-    s2 = segments[idx[:, 2], idx[:, 3]]
-    dist = segment_distances(s1[:, 0], s1[:, 1], s2[:, 0], s2[:, 1])
+    idx, dist = _capsule_distances(segments, _link_pairs(near))
     touching = dist < radii[idx[:, 1]] + radii[idx[:, 3]]
     hits = set()
     for i, a, j, b in idx[touching]:
