@@ -186,3 +186,78 @@ def test_a_step_that_is_not_positive_is_refused():
         approach_to_contact(col, start, open_hand, max_distance=0.3, step=0.0)
     with pytest.raises(InputError, match="positive number of radians"):
         auto_grasp(col, start, open_hand, step=-0.01)
+
+
+# ----------------------------------------------------------------- closing along a table
+def _marker_on_table():
+    """A 19 mm marker lying along x on the table z = 0, with the table as an obstacle."""
+    from visuotactile.plane import table_slab
+
+    marker = trimesh.creation.cylinder(radius=0.0095, height=0.127, sections=48)
+    marker.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
+    marker.apply_translation([0.0, 0.0, 0.0095])
+    table = np.array([0.0, 0.0, 1.0, 0.0])
+    scene = ObjectCollider([marker, table_slab(table, marker.bounds.mean(axis=0))])
+    return ObjectCollider(marker), scene, table
+
+
+def _landed(scene, proximal=1.2):
+    # from straight above, the fingers' closing plane across the marker (palm y along -y)
+    start = palm_pose_from_approach([0.0, 0.0, 0.3], [0, 0, -1.0], np.pi / 2)
+    shaped = HandConfig.coupled(0.0, np.full(3, proximal))
+    pose, touched = approach_to_contact(scene, start, shaped, max_distance=0.3)
+    assert touched
+    return pose, shaped
+
+
+def test_sliding_tips_meet_a_marker_at_its_middle():
+    from visuotactile.hand.clearance import hand_clearance
+    from visuotactile.hand.motion import slide_grasp
+
+    marker, scene, table = _marker_on_table()
+    pose, shaped = _landed(scene)
+    # the pre-shaped tips land on the table, 2 cm or more out from the marker's sides
+    assert hand_clearance(HAND, pose, shaped, table) < 2 * CONTACT_THRESHOLD
+    held = auto_grasp(scene, pose, shaped)
+    rising = marker.contacts(HAND.link_poses(held, pose))
+    slid_pose, slid = slide_grasp(scene, pose, shaped, table)
+    sliding = marker.contacts(HAND.link_poses(slid, slid_pose))
+    # with the palm held the tips rise as they close and meet the marker 4 mm above its
+    # 9.5 mm middle; following them down, the palm descends 6 mm and they meet it there
+    assert rising.points[:, 2].min() > 0.013
+    assert 0.003 < pose[2, 3] - slid_pose[2, 3] < 0.01
+    assert set(sliding.links.tolist()) == set(DISTAL_LINKS)
+    np.testing.assert_allclose(sliding.points[:, 2], 0.0095, atol=0.0012)
+    assert np.abs(sliding.normals[:, 2]).max() < 0.12          # squeezing it sideways
+    # the hand ends on the table, not in it: within the rise of the last step of closing,
+    # taken after the palm's last descent (SLIDE_RISE, 1.5 mm)
+    assert -1e-6 < hand_clearance(HAND, slid_pose, slid, table) < 0.0016
+    np.testing.assert_allclose(slid_pose[:3, :3], pose[:3, :3])
+
+
+def test_sliding_closes_as_autograsp_where_the_hand_is_not_on_the_table():
+    from visuotactile.hand.motion import slide_grasp
+
+    marker, scene, table = _marker_on_table()
+    pose, shaped = _landed(scene)
+    lifted = pose.copy()
+    lifted[2, 3] += 0.02                        # 2 cm above where the tips would land
+    out_pose, out = slide_grasp(scene, lifted, shaped, table)
+    np.testing.assert_array_equal(out_pose, lifted)
+    np.testing.assert_array_equal(out.proximal, auto_grasp(scene, lifted, shaped).proximal)
+    # an approach far from straight down (80 degrees) does not follow the table either
+    side = palm_pose_from_approach([0.0, 0.2, 0.05], [0, -1.0, -0.18], 0.0)
+    np.testing.assert_array_equal(slide_grasp(scene, side, shaped, table)[0], side)
+
+
+def test_sliding_towards_a_target_stops_there():
+    from visuotactile.hand.motion import slide_grasp
+
+    marker, scene, table = _marker_on_table()
+    pose, shaped = _landed(scene)
+    target = HandConfig.coupled(0.0, np.full(3, 1.3))
+    out_pose, out = slide_grasp(scene, pose, shaped, table, target=target)
+    np.testing.assert_allclose(out.proximal, 1.3)
+    assert out_pose[2, 3] < pose[2, 3]
+    with pytest.raises(InputError, match="step"):
+        slide_grasp(scene, pose, shaped, table, step=0.0)

@@ -175,6 +175,7 @@ def grasp_case(completion_mesh, truth: ObjectCollider, n_execute: int = N_EXECUT
             "touched": e.touched, "approach": [round(float(v), 6) for v in e.planned.approach],
             "planned_joints_deg": _joints_deg(e.planned.config),
             "preshape_deg": float(np.degrees(e.planned.approach_config.proximal[0])),
+            "slide": e.planned.slide is not None,
             "realised_joints_deg": _joints_deg(e.config)})
         if e.planned.lift_check is not None:
             # lifted by the lift lever: the lowest friction it held its planned-on shape at
@@ -204,7 +205,7 @@ def grasp_case(completion_mesh, truth: ObjectCollider, n_execute: int = N_EXECUT
             if frictions is not None:
                 options["friction"] = frictions[rank]
             result = lift_test(pieces, e.pose, e.config, preshape=e.planned.preshape,
-                               **options)
+                               slide=e.planned.slide is not None, **options)
             row["grasps"][rank].update(lift_success=result.success,
                                        lift_slip_mm=1000.0 * result.slip)
             row["lifts"][rank] = result.success
@@ -219,7 +220,8 @@ def grasp_case(completion_mesh, truth: ObjectCollider, n_execute: int = N_EXECUT
                 if k in row["grasps"][rank]:
                     trial[k] = row["grasps"][rank][k]
             trial.update(grasp_geometry(e, truth.mesh, truth.hand),
-                         preshape_deg=row["grasps"][rank]["preshape_deg"])
+                         preshape_deg=row["grasps"][rank]["preshape_deg"],
+                         slide=row["grasps"][rank]["slide"])
             trial["failure"] = failure_class(trial)
         row["lift_success"] = row["grasps"][0]["lift_success"]
         row["lift_slip_mm"] = row["grasps"][0]["lift_slip_mm"]

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..hand.motion import approach_to_contact, auto_grasp
+from ..hand.motion import SLIDE_REACH, approach_to_contact, auto_grasp, slide_grasp
 from ..hand.collision import Contacts, ObjectCollider
 from ..hand.kinematics import BarrettHand, HandConfig
 from .planner import Grasp
@@ -142,10 +142,16 @@ def execute_grasp(grasp: Grasp, collider: ObjectCollider, backoff: float = BACKO
     start[:3, 3] -= backoff * start[:3, 2]
     # the posture the planner approached with: the open hand, or the grasp's pre-shape
     open_hand = grasp.approach_config
+    # a sliding grasp's palm ended up to SLIDE_REACH from where its approach landed
+    reach = 0.0 if grasp.slide is None else SLIDE_REACH
     pose, touched = approach_to_contact(moving, start, open_hand,
-                                        max_distance=backoff + overshoot)
-    # close to the planned joints, stopping at contact, then on to contact or the limits
-    config = auto_grasp(moving, pose, open_hand, target=grasp.config)
+                                        max_distance=backoff + overshoot + reach)
+    # close to the planned joints, stopping at contact, then on to contact or the limits;
+    # a sliding grasp's palm follows the fingertips down to the table it was planned with
+    if grasp.slide is None:
+        config = auto_grasp(moving, pose, open_hand, target=grasp.config)
+    else:
+        pose, config = slide_grasp(moving, pose, open_hand, grasp.slide, target=grasp.config)
     config = auto_grasp(moving, pose, config)
     contacts = collider.contacts(hand.link_poses(config, pose))
     if center is None or radius is None:

@@ -56,7 +56,7 @@ import numpy as np
 import trimesh
 
 from ..errors import InputError
-from ..hand.motion import approach_to_contact, auto_grasp
+from ..hand.motion import SLIDE_REACH, approach_to_contact, auto_grasp, slide_grasp
 from ..hand.collision import ObjectCollider
 from ..hand.kinematics import KNUCKLES, PALM, BarrettHand, HandConfig
 from .quality import FRICTION
@@ -437,7 +437,8 @@ def lift_test(pieces, pose, config: HandConfig, hand: BarrettHand | None = None,
               friction: float = FRICTION, squeeze: float = 0.3, max_slip=None,
               settle_time: float = 0.4, lift_time: float = 1.0,
               hold_time: float = 1.0, table=None, preshape=None,
-              squeeze_rate=SQUEEZE_RATE, min_rise: float = MIN_RISE) -> LiftResult:
+              squeeze_rate=SQUEEZE_RATE, min_rise: float = MIN_RISE,
+              slide: bool = False) -> LiftResult:
     """Lift the object with an executed grasp in MuJoCo and check that it stays in the hand.
 
     Parameters
@@ -484,6 +485,11 @@ def lift_test(pieces, pose, config: HandConfig, hand: BarrettHand | None = None,
     min_rise : float
         The fraction of ``lift_height`` the object's centre must rise for the grasp to
         count as held.
+    slide : bool
+        The grasp closed with the palm following its fingertips down to the ``table``
+        (:func:`visuotactile.hand.motion.slide_grasp`, :attr:`visuotactile.grasping.planner.
+        Grasp.slide`): the re-approach starts far enough back for that descent and the
+        fingers re-close the same way.
 
     Returns
     -------
@@ -506,6 +512,9 @@ def lift_test(pieces, pose, config: HandConfig, hand: BarrettHand | None = None,
         raise InputError(f"friction must be a positive coefficient; got {friction}")
     up = -g / np.linalg.norm(g)
     pose = np.asarray(pose, dtype=np.float64)
+    if slide and table is None:
+        raise InputError("a grasp that slid its fingertips along the table needs the table "
+                         "to lift from (table=)")
     if table is not None:
         table = resting_table(pieces, table)
 
@@ -520,12 +529,18 @@ def lift_test(pieces, pose, config: HandConfig, hand: BarrettHand | None = None,
 
     key = ("collider", hand, None if table is None else tuple(np.asarray(table).tolist()))
     collider = _derived(pieces, key, obstacles)
+    # a sliding grasp's palm ended up to SLIDE_REACH either way from where its approach
+    # landed: the re-approach starts and searches that much further
+    reach = SLIDE_REACH if slide else 0.0
     back = pose.copy()
-    back[:3, 3] -= 0.03 * pose[:3, 2]
+    back[:3, 3] -= (0.03 + reach) * pose[:3, 2]
     # the hand re-approaches in the posture it approached with (a pre-shape on a table)
     open_hand = HandConfig(spread=config.spread) if preshape is None else preshape
-    start, _ = approach_to_contact(collider, back, open_hand, max_distance=0.03)
-    closed = auto_grasp(collider, start, open_hand)
+    start, _ = approach_to_contact(collider, back, open_hand, max_distance=0.03 + 2 * reach)
+    if slide:
+        start, closed = slide_grasp(collider, start, open_hand, table)
+    else:
+        closed = auto_grasp(collider, start, open_hand)
 
     model = hand_object_spec(hand, pieces, start, closed, mass=mass, friction=friction,
                              table=table, gravity=g if table is not None else (0, 0, 0)

@@ -86,6 +86,11 @@ class PlannedGrasp:
     lift_check : float or None
         The lowest friction at which the grasp lifted the completion in the ``lift``
         lever's simulation (``inf``: at none it was lifted at), where the lever lifted it.
+    slide : bool
+        The palm follows the fingertips down to the table while the fingers close
+        (:func:`visuotactile.hand.motion.slide_grasp`): the robot approaches with the
+        pre-shape until the tips rest on the table, then lowers the hand compliantly as it
+        closes; ``pose`` is where the palm ends.  False: the palm holds still at ``pose``.
     """
 
     rank: int
@@ -101,6 +106,7 @@ class PlannedGrasp:
     robust_epsilon: Optional[float] = None
     preshape: Optional[np.ndarray] = None
     lift_check: Optional[float] = None
+    slide: bool = False
 
     @property
     def approach(self) -> np.ndarray:
@@ -114,6 +120,7 @@ class PlannedGrasp:
                 "preshape": None if self.preshape is None else {
                     n: float(v) for n, v in zip(JOINT_NAMES, self.preshape)},
                 "approach": self.approach.tolist(),
+                "closing": "slide" if self.slide else "palm_fixed",
                 "quality": {"epsilon": float(self.epsilon), "volume": float(self.volume),
                             "energy": float(self.energy),
                             "force_closure": bool(self.epsilon > 0)},
@@ -232,7 +239,7 @@ def plan_grasps_for(completion, n: int = N_GRASPS, directions: int = N_DIRECTION
                                 np.array(contacts, dtype=np.float64).reshape(-1, 3),
                                 g.score, g.confidence, g.robust_epsilon,
                                 None if g.preshape is None else g.preshape.to_array(),
-                                g.lift_check))
+                                g.lift_check, g.slide is not None))
     return out
 
 

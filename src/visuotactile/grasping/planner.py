@@ -37,7 +37,14 @@ Ciocarlie and Allen, "Hand posture subspaces for dexterous robotic grasping", IJ
 * **the approach from straight above** the table, at rolls 30 degrees apart, besides the
   lattice's (:func:`candidate_hands`): a robot's first choice for an object lying flat;
 * the start moves back by as far as a pre-shaped finger reaches ahead of the palm
-  (:func:`standoff`), so no link starts inside the object.
+  (:func:`standoff`), so no link starts inside the object;
+* **sliding pinches** (:data:`TABLE_SLIDES`): at these pre-shapes each approach whose
+  fingertips come to rest on the table is also closed a second way, the palm following the
+  tips down as they close (:func:`visuotactile.hand.motion.slide_grasp`, a robot arm's
+  compliant descent), so the tips sweep in along the table top and meet a low object at its
+  base instead of above its middle, where they pinch it down and out of the hand.  The
+  ranking picks between the two ways; the execution and the lift test replay the one picked
+  (:attr:`Grasp.slide`).
 
 The execution on the true object (:mod:`visuotactile.grasping.execution`) replays the
 pre-shape: the hand approaches with it and closes from it.  Without a table only the open
@@ -52,7 +59,7 @@ from typing import Optional
 import numpy as np
 
 from ..errors import InputError
-from ..hand.motion import approach_to_contact, auto_grasp
+from ..hand.motion import approach_to_contact, auto_grasp, slide_grasp
 from ..hand.collision import Contacts, ObjectCollider
 from ..hand.kinematics import BarrettHand, HandConfig, palm_pose_from_approach
 from .quality import GraspQuality, grasp_quality, object_frame
@@ -61,7 +68,8 @@ from .table import TABLE_TOLERANCE, check_plane, hand_clearance, table_feasible,
 
 __all__ = ["Grasp", "fibonacci_sphere", "plan_grasps", "grasp_from_approach", "candidate_hands",
            "table_roll", "fingertip_closing_rise", "preshape_config", "standoff",
-           "DEFAULT_SPREADS", "DEFAULT_ROLLS", "DEFAULT_PRESHAPES", "TABLE_PRESHAPES"]
+           "DEFAULT_SPREADS", "DEFAULT_ROLLS", "DEFAULT_PRESHAPES", "TABLE_PRESHAPES",
+           "TABLE_SLIDES"]
 
 #: spreads of fingers 1 and 2 tried at every approach: opposed, spherical, 45 degrees, T
 DEFAULT_SPREADS = (0.0, np.pi / 4.0, np.pi / 3.0, np.pi / 2.0)
@@ -75,6 +83,17 @@ DEFAULT_PRESHAPES = (0.0,)
 #: the palm face (1.02 rad, :func:`fingertip_closing_rise`), so that tips resting on the table
 #: lift off it as they close (25 and 63 mm per radian) and pinch a low object's sides
 TABLE_PRESHAPES = (0.0, 1.2, 1.5)
+#: the pre-shapes at which an approach that lands the fingertips on the table is also closed
+#: sliding them along it (module docstring): the open hand, whose tips land 12 to 16 cm out
+#: from the palm's centre and sweep in under a rising palm (a slab wider than the pre-shaped
+#: hand), and 1.2 rad, whose tips land 2 to 5 cm out and sweep in under a descending palm (a
+#: marker, a bar); at 1.5 rad they land within a centimetre of the centre, on the object
+TABLE_SLIDES = (0.0, 1.2)
+#: sliding grasps are tried from approaches within 15 degrees of straight down: of the
+#: force-closure sliding grasps on a 2 cm box, a 19 mm marker and a 15 mm slab (every
+#: approach within 60 degrees tried), all but 2 of 45 came from straight above, those 2 from
+#: 10 degrees off it
+_SLIDE_COS = float(np.cos(np.radians(15.0)))
 #: an approach within this sine of the table normal is "from above": no roll turns its
 #: closing plane towards the table, and the rolls keep the arbitrary frame
 _VERTICAL_SINE = 0.1
@@ -114,6 +133,10 @@ class Grasp:
     preshape : HandConfig or None
         The finger posture the hand approached with and closed from (module docstring);
         None: the open hand.
+    slide : (4,) float or None
+        The table plane the palm followed down while the fingers closed
+        (:func:`visuotactile.hand.motion.slide_grasp`); None: the palm held still where
+        the approach ended, as in GraspIt!.  ``pose`` is where the palm ended.
     """
 
     pose: np.ndarray
@@ -125,6 +148,7 @@ class Grasp:
     robust_epsilon: Optional[float] = None
     preshape: Optional[HandConfig] = None
     lift_check: Optional[float] = None
+    slide: Optional[np.ndarray] = None
 
     @property
     def approach_config(self) -> HandConfig:
@@ -263,7 +287,7 @@ def table_roll(direction, plane) -> float:
 def grasp_from_approach(collider: ObjectCollider, direction, roll: float, spread: float,
                         center=None, radius: float | None = None,
                         obstacles: ObjectCollider | None = None,
-                        preshape: float = 0.0) -> Grasp | None:
+                        preshape: float = 0.0, slide=None) -> Grasp | None:
     """Make one grasp: approach the object's centre from ``direction`` and close the hand.
 
     Parameters
@@ -282,11 +306,15 @@ def grasp_from_approach(collider: ObjectCollider, direction, roll: float, spread
     preshape : float
         Proximal flexion of the fingers during the approach (:func:`preshape_config`),
         radians; 0, the open hand.
+    slide : (4,) float, optional
+        A table plane: close with the palm following the fingertips down to it
+        (:func:`visuotactile.hand.motion.slide_grasp`; ``obstacles`` should hold the table).
 
     Returns
     -------
     Grasp or None
-        None if the hand passes the object without touching it.
+        None if the hand passes the object without touching it, or, with ``slide``, if the
+        palm did not descend (the grasp is then the one made without it).
     """
     if center is None or radius is None:
         center, radius = object_frame(collider.mesh)
@@ -301,11 +329,18 @@ def grasp_from_approach(collider: ObjectCollider, direction, roll: float, spread
                                         max_distance=2.0 * radius + back)
     if not touched:
         return None
-    config = auto_grasp(moving, pose, shaped)
+    if slide is None:
+        config = auto_grasp(moving, pose, shaped)
+    else:
+        landed = pose
+        pose, config = slide_grasp(moving, pose, shaped, slide)
+        if np.array_equal(pose, landed):
+            return None
+        slide = np.asarray(slide, dtype=np.float64).copy()
     contacts = collider.contacts(collider.hand.link_poses(config, pose))
     quality = grasp_quality(contacts.points, contacts.normals, center, radius)
     return Grasp(pose, config, contacts, quality,
-                 preshape=shaped if float(preshape) != 0.0 else None)
+                 preshape=shaped if float(preshape) != 0.0 else None, slide=slide)
 
 
 def candidate_hands(center, radius: float, n_directions: int, rolls, spreads, preshapes,
@@ -361,7 +396,7 @@ def candidate_hands(center, radius: float, n_directions: int, rolls, spreads, pr
 def plan_grasps(mesh, n_directions: int = 32, spreads=DEFAULT_SPREADS, rolls=DEFAULT_ROLLS,
                 hand: BarrettHand | None = None, collider: ObjectCollider | None = None,
                 ranking: Optional[str] = None, observed=None, table=None, seed=0,
-                preshapes=None):
+                preshapes=None, slides=None):
     """Plan grasps on a mesh or a completion and rank them, best first.
 
     Parameters
@@ -396,6 +431,9 @@ def plan_grasps(mesh, n_directions: int = 32, spreads=DEFAULT_SPREADS, rolls=DEF
         Proximal flexions the fingers are pre-shaped to before the approach (radians);
         default :data:`TABLE_PRESHAPES` with a table, :data:`DEFAULT_PRESHAPES` (the open
         hand) without.
+    slides : sequence of float, optional
+        The pre-shapes at which approaches are also closed sliding the fingertips along the
+        table (module docstring); default :data:`TABLE_SLIDES`; ignored without a table.
 
     Returns
     -------
@@ -414,6 +452,7 @@ def plan_grasps(mesh, n_directions: int = 32, spreads=DEFAULT_SPREADS, rolls=DEF
     plane = None if table is None else check_plane(table)
     if preshapes is None:
         preshapes = DEFAULT_PRESHAPES if plane is None else TABLE_PRESHAPES
+    slides = TABLE_SLIDES if slides is None else tuple(float(s) for s in slides)
     if len(spreads) == 0 or len(rolls) == 0 or len(preshapes) == 0:
         raise InputError("need at least one spread, one roll and one pre-shape to plan with")
     hand = collider.hand
@@ -433,15 +472,26 @@ def plan_grasps(mesh, n_directions: int = 32, spreads=DEFAULT_SPREADS, rolls=DEF
             center, radius, n_directions, rolls, spreads, preshapes, hand, plane):
         if skipped:
             continue
-        g = grasp_from_approach(collider, direction, roll, spread, center, radius, obstacles,
-                                preshape=preshape)
-        # the table stops the hand as the object does: fingertips that come to rest on the
-        # table and then close onto the object make a grasp a robot makes (fingers sliding
-        # in along the table top); one that touches only the table is none
-        if g is not None and (plane is None or (
-                len(g.contacts) > 0 and table_feasible(hand, g.pose, g.config, plane,
-                                                       preshape=g.approach_config))):
-            grasps.append(g)
+        ways = [None]
+        if (plane is not None and float(np.dot(direction, plane[:3])) >= _SLIDE_COS
+                and any(np.isclose(preshape, s) for s in slides)):
+            ways.append(plane)
+        for slide in ways:
+            g = grasp_from_approach(collider, direction, roll, spread, center, radius,
+                                    obstacles, preshape=preshape, slide=slide)
+            # the table stops the hand as the object does: fingertips that come to rest on
+            # the table and then close onto the object make a grasp a robot makes (fingers
+            # sliding in along the table top); one that touches only the table is none.  A
+            # sliding grasp's pre-shape was clear of the table where it landed (the palm
+            # then descended), so only its closed hand is checked where it ended
+            if g is None or (plane is not None and len(g.contacts) == 0):
+                continue
+            if plane is None or (table_feasible(hand, g.pose, g.config, plane,
+                                                preshape=g.approach_config)
+                                 if g.slide is None else
+                                 hand_clearance(hand, g.pose, g.config, plane)
+                                 >= -TABLE_TOLERANCE):
+                grasps.append(g)
     return rank_grasps(grasps, ranking, collider=collider, completion=completion,
                        observed=observed, center=center, radius=radius, seed=seed,
                        table=plane)

@@ -481,7 +481,8 @@ def lift_checks(grasps, mesh, table=None, n: int = LIFT_CHECKS,
                 continue                                 # held at a lower friction
             try:
                 ok = lift_test(pieces, g.pose, g.config, mass=mass, friction=float(f),
-                               table=table, preshape=g.preshape).success
+                               table=table, preshape=g.preshape,
+                               slide=getattr(g, "slide", None) is not None).success
             except ValueError:
                 # MuJoCo could not build this hand and shape (InputError is a ValueError
                 # too): no verdict, the grasp keeps its place after the checked ones

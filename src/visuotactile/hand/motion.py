@@ -29,10 +29,13 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
+from ..plane import check_plane
+from .clearance import hand_clearance
 from .collision import ObjectCollider, segment_distances
 from .kinematics import DISTAL_LINKS, PROXIMAL_LINKS, HandConfig
 
-__all__ = ["approach_to_contact", "auto_grasp", "APPROACH_STEP", "JOINT_STEP"]
+__all__ = ["approach_to_contact", "auto_grasp", "slide_grasp", "APPROACH_STEP", "JOINT_STEP",
+           "SLIDE_STEP", "SLIDE_RISE", "SLIDE_MIN_DESCENT", "SLIDE_REACH"]
 
 #: passes a link whose clearance bound came out 0 waits before it is bounded again (it is
 #: queried meanwhile): a link resting on the object keeps its bound at 0, and bounding it
@@ -43,6 +46,22 @@ _RETRY = 3
 APPROACH_STEP = 0.010
 #: proximal-joint travel per closing step, radians (GraspIt!)
 JOINT_STEP = 0.01
+#: the longest proximal-joint travel between two moves of the palm in :func:`slide_grasp`,
+#: radians (shorter where the tips rise fast, :data:`SLIDE_RISE`)
+SLIDE_STEP = 0.15
+#: how far the fingertips may rise off the table between two descents of the palm in
+#: :func:`slide_grasp`, metres: they meet an object at most this far above its base
+SLIDE_RISE = 0.0015
+_SLIDE_MIN_STEP = 0.005
+#: how far :func:`slide_grasp` can move the palm along its approach, metres, either way: a
+#: coupled fingertip's lead ahead of the palm face ranges from 36 mm (open) to 107 mm (near
+#: 1 rad), so the palm that keeps it on the table travels at most 71 mm; a replay of a
+#: sliding grasp starts and searches this much further
+SLIDE_REACH = 0.08
+#: the least rate, metres of height lost per metre of approach, at which :func:`slide_grasp`
+#: follows a table down (an approach at most 60 degrees from straight down); a shallower
+#: approach would drag the fingertips sideways along the table more than it lowers them
+SLIDE_MIN_DESCENT = 0.5
 
 
 def _check_step(step: float, unit: str) -> float:
@@ -310,6 +329,106 @@ def auto_grasp(collider: ObjectCollider, pose, config: HandConfig, target: HandC
             if link == 1 or not breakaway:
                 d_on[f] = False
     return HandConfig(spread, p, d)
+
+
+def slide_grasp(collider: ObjectCollider, pose, config: HandConfig, plane,
+                target: HandConfig | None = None, step: float = SLIDE_STEP):
+    """Close the fingers while the palm follows the fingertips down to the table.
+
+    A Barrett hand pre-shaped past the posture whose fingertips close parallel to the palm
+    (:func:`visuotactile.grasping.planner.fingertip_closing_rise`) lifts its tips off a
+    table as it closes, so tips that landed on the table meet a low object above its middle,
+    where they push it down and out of the hand instead of holding it.  A robot arm keeps
+    them on the table: it lowers the hand as the fingers close (a guarded, compliant
+    descent), and the tips sweep in along the table top and meet the object at its base.
+    This is that motion: after every ``step`` of closing the hand moves along its approach
+    until it rests on the table (or the object) again, and before a step that would drive a
+    tip into the table (a hand pre-shaped short of the parallel posture, whose tips close
+    downwards) it rises by as much; once any finger is stopped (by the
+    object, the table or another finger) the palm holds still and the fingers finish
+    closing as :func:`auto_grasp` closes them.  Where the hand does not rest on the table
+    when the closing starts, or approaches it too obliquely (:data:`SLIDE_MIN_DESCENT`), it
+    is :func:`auto_grasp` with the palm held.
+
+    Parameters
+    ----------
+    collider : ObjectCollider
+        The object and its table (the hand stops on both).
+    pose : (4, 4) float
+        Palm pose where the approach ended.
+    config : HandConfig
+        Start joint values (the pre-shape); the spread is kept.
+    plane : (4,) float
+        The table ``n . p + d = 0``, ``n`` up, in the collider's frame.
+    target : HandConfig, optional
+        Close towards these joint values (as :func:`auto_grasp`) instead of the limits.
+    step : float
+        The longest proximal travel between two moves of the palm, radians (shorter where
+        the tips would rise more than :data:`SLIDE_RISE` off the table within it).
+
+    Returns
+    -------
+    pose : (4, 4) float
+        The palm pose where the hand stopped descending.
+    config : HandConfig
+        The closed configuration.
+    """
+    pose = _check_pose(pose)
+    step = _check_step(step, "radians")
+    plane = check_plane(plane)
+    hand = collider.hand
+    config = hand.clip(config)
+    rate = -float(plane[:3] @ pose[:3, 2])
+    resting = hand_clearance(hand, pose, config, plane) <= 2.0 * collider.threshold
+    if rate < SLIDE_MIN_DESCENT or not resting:
+        return pose, auto_grasp(collider, pose, config, target=target)
+    if target is None:
+        p_end = np.full(3, hand.proximal_limits[1])
+        d_end = np.full(3, hand.distal_limits[1])
+        dp, dd = np.ones(3), np.full(3, hand.coupling)      # per radian of proximal travel
+    else:
+        target = hand.clip(target)
+        p_end = np.maximum(target.proximal, config.proximal)
+        d_end = np.maximum(target.distal, config.distal)
+        # the straight line in joint space, per radian of its longest (coupled) travel
+        dp, dd = p_end - config.proximal, d_end - config.distal
+        longest = max(float(dp.max()), float(dd.max()) / hand.coupling, 1e-12)
+        dp, dd = dp / longest, dd / longest
+    s = step
+    height = hand_clearance(hand, pose, config, plane)
+    while True:
+        p = np.minimum(config.proximal + s * dp, p_end)
+        d = np.minimum(config.distal + s * dd, d_end)
+        wanted = p - config.proximal
+        if not np.any(wanted > 1e-12) and not np.any(d - config.distal > 1e-12):
+            break
+        ahead = hand_clearance(hand, pose, HandConfig(config.spread, p, d), plane)
+        if ahead - height > SLIDE_RISE and s > _SLIDE_MIN_STEP:
+            # the tips would rise off the table by more than SLIDE_RISE within the step,
+            # and meet an object that much above its base: a shorter step
+            s = max(_SLIDE_MIN_STEP, s * SLIDE_RISE / (ahead - height))
+            continue
+        if ahead < 0.5 * collider.threshold:
+            # the step would drive a fingertip down into the table (a hand pre-shaped short
+            # of the parallel posture): the hand first rises by as much, and the tips slide
+            # in along the table top as they close instead of being stopped by it
+            pose = pose.copy()
+            pose[:3, 3] -= (0.5 * collider.threshold - ahead) / rate * pose[:3, 2]
+        moved = auto_grasp(collider, pose, config, target=HandConfig(config.spread, p, d))
+        stopped = bool(np.any(moved.proximal - config.proximal < wanted - 1e-9))
+        config = moved
+        if stopped:
+            break
+        rise = hand_clearance(hand, pose, config, plane)
+        if rise > collider.threshold:
+            lowered, _ = approach_to_contact(collider, pose, config, max_distance=rise / rate)
+            if np.allclose(lowered[:3, 3], pose[:3, 3]):
+                break                                   # resting on the object: hold here
+            pose = lowered
+            rise = hand_clearance(hand, pose, config, plane)
+        height = rise
+        s = min(step, 2.0 * s)
+    return pose, auto_grasp(collider, pose, config, target=target)
 
 
 def _free_passes(k: int, p, d, p_on, d_on, vp, vd, p_end, d_end, distal_follows: bool):
