@@ -68,6 +68,8 @@ def test_the_json_has_ranked_grasps_with_rigid_poses_and_seven_joints(planned):
         assert np.linalg.det(T[:3, :3]) == pytest.approx(1.0)
         np.testing.assert_allclose(T[3], [0, 0, 0, 1])
         np.testing.assert_allclose(g["approach"], T[:3, 2])
+        # without a table the palm holds still where the approach ended
+        assert g["closing"] == "palm_fixed"
         assert list(g["joints"]) == list(JOINT_NAMES)
         assert 0.0 <= g["joints"]["spread"] <= np.pi
         assert g["confidence"] is None                  # the hull has no network

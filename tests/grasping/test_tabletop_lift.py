@@ -142,6 +142,8 @@ def test_failure_classes():
     # a finger the plan itself put on the table: classed by what happened next
     assert failure_class({**base, "table_clearance_mm": 0.2,
                           "planned_table_clearance_mm": 0.1}) == "slip"
+    # and so is a sliding pinch, whose tips rest on the table by design
+    assert failure_class({**base, "table_clearance_mm": 0.2, "slide": True}) == "slip"
 
 
 def test_tabletop_views_stand_the_object_on_the_table():

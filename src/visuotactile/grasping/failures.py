@@ -12,7 +12,9 @@ grasp looked like on the truth; a failed trial gets the first class of
     the executed hand came to rest on the table top (palm or a finger within a millimetre
     of it) where the plan had it clear of the table: the table stopped a link the plan
     meant to close on the object (a finger the plan itself rests on the table is a grasp
-    the planner chose, and its failure is classed by what happened next);
+    the planner chose, and so is a sliding pinch, whose tips rest on the table by design
+    (:func:`visuotactile.hand.motion.slide_grasp`): their failures are classed by what
+    happened next);
 ``no_contact``
     fewer than two of the palm and the three fingers touched the object when the lift
     began;
@@ -113,8 +115,8 @@ def failure_class(lift: dict):
     lift : dict
         A trial's record: ``success``, and where measured ``table_clearance_mm`` and
         ``planned_table_clearance_mm`` (executed and planned hand above the table),
-        ``touching``, ``shift_mm``, ``tilt_deg``, ``in_contact``; a trial without a grasp
-        has only ``success`` (False).
+        ``touching``, ``shift_mm``, ``tilt_deg``, ``in_contact``, ``slide`` (a sliding
+        pinch); a trial without a grasp has only ``success`` (False).
     """
     if lift.get("success"):
         return None
@@ -123,7 +125,7 @@ def failure_class(lift: dict):
     clearance = lift.get("table_clearance_mm")
     planned = lift.get("planned_table_clearance_mm", np.inf)
     if (clearance is not None and clearance < 1000.0 * TABLE_CONTACT
-            and planned >= 1000.0 * TABLE_CONTACT):
+            and planned >= 1000.0 * TABLE_CONTACT and not lift.get("slide")):
         return "table_collision"
     if lift["touching"] < 2:
         return "no_contact"

@@ -69,7 +69,7 @@ from .table import TABLE_TOLERANCE, check_plane, hand_clearance, table_feasible,
 __all__ = ["Grasp", "fibonacci_sphere", "plan_grasps", "grasp_from_approach", "candidate_hands",
            "table_roll", "fingertip_closing_rise", "preshape_config", "standoff",
            "DEFAULT_SPREADS", "DEFAULT_ROLLS", "DEFAULT_PRESHAPES", "TABLE_PRESHAPES",
-           "TABLE_SLIDES"]
+           "TABLE_SLIDES", "SLIDE_SPREADS"]
 
 #: spreads of fingers 1 and 2 tried at every approach: opposed, spherical, 45 degrees, T
 DEFAULT_SPREADS = (0.0, np.pi / 4.0, np.pi / 3.0, np.pi / 2.0)
@@ -89,6 +89,10 @@ TABLE_PRESHAPES = (0.0, 1.2, 1.5)
 #: hand), and 1.2 rad, whose tips land 2 to 5 cm out and sweep in under a descending palm (a
 #: marker, a bar); at 1.5 rad they land within a centimetre of the centre, on the object
 TABLE_SLIDES = (0.0, 1.2)
+#: the spreads at which they are tried: on 11 training meshes on a table (3 views each, the
+#: grasps planned on the true mesh, every spread tried), 40 of the 43 sliding grasps the
+#: ranking lifted, and all 20 that held, were at spreads 0 and 45 degrees
+SLIDE_SPREADS = (0.0, np.pi / 4.0)
 #: sliding grasps are tried from approaches within 15 degrees of straight down: of the
 #: force-closure sliding grasps on a 2 cm box, a 19 mm marker and a 15 mm slab (every
 #: approach within 60 degrees tried), all but 2 of 45 came from straight above, those 2 from
@@ -474,6 +478,7 @@ def plan_grasps(mesh, n_directions: int = 32, spreads=DEFAULT_SPREADS, rolls=DEF
             continue
         ways = [None]
         if (plane is not None and float(np.dot(direction, plane[:3])) >= _SLIDE_COS
+                and any(np.isclose(spread, s) for s in SLIDE_SPREADS)
                 and any(np.isclose(preshape, s) for s in slides)):
             ways.append(plane)
         for slide in ways:

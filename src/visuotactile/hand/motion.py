@@ -26,6 +26,8 @@ object.
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ..errors import InputError
@@ -465,6 +467,7 @@ def _free_steps(gap, travel):
     return int(n) if n.ndim == 0 else n
 
 
+@functools.lru_cache(maxsize=64)
 def _finger_pairs(hand, spread: float):
     """Finger pairs whose links can meet at this spread, with where they can meet.
 
@@ -477,7 +480,8 @@ def _finger_pairs(hand, spread: float):
     -------
     list of (i, j, bands)
         ``bands[k]`` = (centre, half width) of the band along finger ``(i, j)[k]``'s outward
-        direction, measured from its proximal joint.
+        direction, measured from its proximal joint (kept per hand and spread: a planner
+        closes hundreds of grasps at a few spreads; the list is not to be changed).
     """
     out = []
     z = np.array([0.0, 0.0, 1.0])
