@@ -59,7 +59,7 @@ from typing import Optional
 import numpy as np
 
 from ..errors import InputError
-from ..hand.motion import approach_to_contact, auto_grasp, slide_grasp
+from ..hand.motion import approach_to_contact, auto_grasp, can_slide, slide_grasp
 from ..hand.collision import Contacts, ObjectCollider
 from ..hand.kinematics import BarrettHand, HandConfig, palm_pose_from_approach
 from .quality import GraspQuality, grasp_quality, object_frame
@@ -84,8 +84,8 @@ DEFAULT_PRESHAPES = (0.0,)
 #: lift off it as they close (25 and 63 mm per radian) and pinch a low object's sides
 TABLE_PRESHAPES = (0.0, 1.2, 1.5)
 #: the pre-shapes at which an approach that lands the fingertips on the table is also closed
-#: sliding them along it (module docstring): the open hand, whose tips land 12 to 16 cm out
-#: from the palm's centre and sweep in under a rising palm (a slab wider than the pre-shaped
+#: sliding them along it (module docstring): the open hand, whose tips land 16 cm out from
+#: the palm's centre and sweep in under a rising palm (a slab wider than the pre-shaped
 #: hand), and 1.2 rad, whose tips land 2 to 5 cm out and sweep in under a descending palm (a
 #: marker, a bar); at 1.5 rad they land within a centimetre of the centre, on the object
 TABLE_SLIDES = (0.0, 1.2)
@@ -320,6 +320,14 @@ def grasp_from_approach(collider: ObjectCollider, direction, roll: float, spread
         None if the hand passes the object without touching it, or, with ``slide``, if the
         palm did not descend (the grasp is then the one made without it).
     """
+    return _grasps_from_approach(collider, direction, roll, spread, center, radius, obstacles,
+                                 preshape, [slide])[0]
+
+
+def _grasps_from_approach(collider, direction, roll, spread, center, radius, obstacles,
+                          preshape, slides) -> list:
+    """:func:`grasp_from_approach` for each of ``slides`` (None: the palm held still), the
+    approach made once for all of them: ``[Grasp or None]``, one per entry."""
     if center is None or radius is None:
         center, radius = object_frame(collider.mesh)
     direction = np.asarray(direction, dtype=np.float64)
@@ -332,19 +340,27 @@ def grasp_from_approach(collider: ObjectCollider, direction, roll: float, spread
     pose, touched = approach_to_contact(moving, start, shaped,
                                         max_distance=2.0 * radius + back)
     if not touched:
-        return None
-    if slide is None:
-        config = auto_grasp(moving, pose, shaped)
-    else:
-        landed = pose
-        pose, config = slide_grasp(moving, pose, shaped, slide)
-        if np.array_equal(pose, landed):
-            return None
-        slide = np.asarray(slide, dtype=np.float64).copy()
-    contacts = collider.contacts(collider.hand.link_poses(config, pose))
-    quality = grasp_quality(contacts.points, contacts.normals, center, radius)
-    return Grasp(pose, config, contacts, quality,
-                 preshape=shaped if float(preshape) != 0.0 else None, slide=slide)
+        return [None] * len(slides)
+    landed, out = pose, []
+    for slide in slides:
+        if slide is None:
+            pose, config = landed, auto_grasp(moving, landed, shaped)
+        else:
+            # a hand that does not rest on the table after the approach would close as it
+            # does with the palm held still: no second grasp to make
+            if not can_slide(moving, landed, shaped, slide):
+                out.append(None)
+                continue
+            pose, config = slide_grasp(moving, landed, shaped, slide)
+            if np.array_equal(pose, landed):
+                out.append(None)
+                continue
+            slide = np.asarray(slide, dtype=np.float64).copy()
+        contacts = collider.contacts(collider.hand.link_poses(config, pose))
+        quality = grasp_quality(contacts.points, contacts.normals, center, radius)
+        out.append(Grasp(pose, config, contacts, quality,
+                         preshape=shaped if float(preshape) != 0.0 else None, slide=slide))
+    return out
 
 
 def candidate_hands(center, radius: float, n_directions: int, rolls, spreads, preshapes,
@@ -481,9 +497,8 @@ def plan_grasps(mesh, n_directions: int = 32, spreads=DEFAULT_SPREADS, rolls=DEF
                 and any(np.isclose(spread, s) for s in SLIDE_SPREADS)
                 and any(np.isclose(preshape, s) for s in slides)):
             ways.append(plane)
-        for slide in ways:
-            g = grasp_from_approach(collider, direction, roll, spread, center, radius,
-                                    obstacles, preshape=preshape, slide=slide)
+        for g in _grasps_from_approach(collider, direction, roll, spread, center, radius,
+                                       obstacles, preshape, ways):
             # the table stops the hand as the object does: fingertips that come to rest on
             # the table and then close onto the object make a grasp a robot makes (fingers
             # sliding in along the table top); one that touches only the table is none.  A

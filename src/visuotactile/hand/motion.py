@@ -36,7 +36,7 @@ from .clearance import hand_clearance
 from .collision import ObjectCollider, segment_distances
 from .kinematics import DISTAL_LINKS, PROXIMAL_LINKS, HandConfig
 
-__all__ = ["approach_to_contact", "auto_grasp", "slide_grasp", "APPROACH_STEP", "JOINT_STEP",
+__all__ = ["approach_to_contact", "auto_grasp", "slide_grasp", "can_slide", "APPROACH_STEP", "JOINT_STEP",
            "SLIDE_STEP", "SLIDE_RISE", "SLIDE_MIN_DESCENT", "SLIDE_REACH"]
 
 #: passes a link whose clearance bound came out 0 waits before it is bounded again (it is
@@ -333,6 +333,17 @@ def auto_grasp(collider: ObjectCollider, pose, config: HandConfig, target: HandC
     return HandConfig(spread, p, d)
 
 
+def can_slide(collider: ObjectCollider, pose, config: HandConfig, plane) -> bool:
+    """Whether :func:`slide_grasp` would move the palm: the hand rests on the table (within
+    two contact thresholds of it) and approaches it steeply enough
+    (:data:`SLIDE_MIN_DESCENT`)."""
+    pose = _check_pose(pose)
+    plane = check_plane(plane)
+    rate = -float(plane[:3] @ pose[:3, 2])
+    return bool(rate >= SLIDE_MIN_DESCENT and hand_clearance(
+        collider.hand, pose, collider.hand.clip(config), plane) <= 2.0 * collider.threshold)
+
+
 def slide_grasp(collider: ObjectCollider, pose, config: HandConfig, plane,
                 target: HandConfig | None = None, step: float = SLIDE_STEP):
     """Close the fingers while the palm follows the fingertips down to the table.
@@ -381,8 +392,7 @@ def slide_grasp(collider: ObjectCollider, pose, config: HandConfig, plane,
     hand = collider.hand
     config = hand.clip(config)
     rate = -float(plane[:3] @ pose[:3, 2])
-    resting = hand_clearance(hand, pose, config, plane) <= 2.0 * collider.threshold
-    if rate < SLIDE_MIN_DESCENT or not resting:
+    if not can_slide(collider, pose, config, plane):
         return pose, auto_grasp(collider, pose, config, target=target)
     if target is None:
         p_end = np.full(3, hand.proximal_limits[1])
