@@ -337,11 +337,18 @@ def can_slide(collider: ObjectCollider, pose, config: HandConfig, plane) -> bool
     """Whether :func:`slide_grasp` would move the palm: the hand rests on the table (within
     two contact thresholds of it) and approaches it steeply enough
     (:data:`SLIDE_MIN_DESCENT`)."""
-    pose = _check_pose(pose)
-    plane = check_plane(plane)
+    return _slide_start(collider, _check_pose(pose), collider.hand.clip(config),
+                        check_plane(plane)) is not None
+
+
+def _slide_start(collider, pose, config, plane):
+    """``(rate, height)`` of a hand that can slide (:func:`can_slide`): metres of height lost
+    per metre of approach, and the hand's height above the table; None where it cannot."""
     rate = -float(plane[:3] @ pose[:3, 2])
-    return bool(rate >= SLIDE_MIN_DESCENT and hand_clearance(
-        collider.hand, pose, collider.hand.clip(config), plane) <= 2.0 * collider.threshold)
+    if rate < SLIDE_MIN_DESCENT:
+        return None
+    height = hand_clearance(collider.hand, pose, config, plane)
+    return (rate, height) if height <= 2.0 * collider.threshold else None
 
 
 def slide_grasp(collider: ObjectCollider, pose, config: HandConfig, plane,
@@ -391,9 +398,10 @@ def slide_grasp(collider: ObjectCollider, pose, config: HandConfig, plane,
     plane = check_plane(plane)
     hand = collider.hand
     config = hand.clip(config)
-    rate = -float(plane[:3] @ pose[:3, 2])
-    if not can_slide(collider, pose, config, plane):
+    start = _slide_start(collider, pose, config, plane)
+    if start is None:
         return pose, auto_grasp(collider, pose, config, target=target)
+    rate, height = start
     if target is None:
         p_end = np.full(3, hand.proximal_limits[1])
         d_end = np.full(3, hand.distal_limits[1])
@@ -407,7 +415,6 @@ def slide_grasp(collider: ObjectCollider, pose, config: HandConfig, plane,
         longest = max(float(dp.max()), float(dd.max()) / hand.coupling, 1e-12)
         dp, dd = dp / longest, dd / longest
     s = step
-    height = hand_clearance(hand, pose, config, plane)
     while True:
         p = np.minimum(config.proximal + s * dp, p_end)
         d = np.minimum(config.distal + s * dd, d_end)
