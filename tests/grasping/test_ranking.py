@@ -211,6 +211,10 @@ def test_lift_check_holds_a_centred_grasp_and_puts_it_before_one_that_misses():
     bad = dataclasses.replace(good, pose=off)        # same quality: ranked first as given
     assert lift_checks([good, bad], box) == [0.3, np.inf]
     assert lift_checks([good, bad, good], box, enough=1) == [0.3, None, None]
+    # the deeper search: only where fewer than ``enough`` of the first n held
+    assert lift_checks([bad, good], box, n=1, more=1, enough=1) == [np.inf, 0.3]
+    assert lift_checks([good, bad], box, n=1, more=1, enough=1) == [0.3, None]
+    assert lift_checks([bad, good], box, n=1, enough=1) == [np.inf]
     ranked = rank_grasps([bad, good], "lift", collider=col)
     assert ranked[0].lift_check == 0.3 and ranked[1].lift_check == np.inf
     assert ranked[0].pose[2, 3] == pytest.approx(good.pose[2, 3])

@@ -40,9 +40,12 @@ ablation can measure what each buys (``docs/results/grasping/ranking_ablation.md
     (never the true object), simplified and split into convex pieces by CoACD at a concavity
     threshold scaled to its size (:func:`lift_check_threshold`), weighing its volume
     at the lift test's fallback density, on the table where one is known: down the
-    ranking, at most :data:`LIFT_CHECKS` of them, at the lowest friction of the benchmark's
+    ranking, :data:`LIFT_CHECKS` of them, at the lowest friction of the benchmark's
     range until :data:`LIFT_ENOUGH` have held, then those that failed at the middle one
-    (:data:`LIFT_CHECK_FRICTIONS`).  Grasps that held at the lowest friction go first, then
+    (:data:`LIFT_CHECK_FRICTIONS`); where fewer than :data:`LIFT_ENOUGH` of them held (a
+    heavy lid, a low bar), the next :data:`LIFT_CHECKS_MORE` the same way, so that the
+    objects with few grasps that hold get a deeper search and the others the same verdicts
+    at the same cost.  Grasps that held at the lowest friction go first, then
     those that held at the middle one, then the ones not lifted, then those that failed,
     each group in the order it had.  Friction decides many table-top pinches: fingertips that
     meet a low object below its middle push it up along their normals, and the squeeze
@@ -84,7 +87,8 @@ __all__ = ["LEVERS", "RANKINGS", "DEFAULT_RANKING", "FALLBACK_RANKING", "default
            "physics_available", "parse_ranking", "contact_confidences",
            "grasp_confidence", "perturbations", "robust_quality", "rank_grasps",
            "TRANSLATION_ERROR", "ROTATION_ERROR", "TILT_ERROR", "N_SAMPLES", "TOP_K",
-           "NO_NETWORK_PRIOR", "LIFT_CHECKS", "LIFT_ENOUGH", "lift_check_pieces", "lift_checks",
+           "NO_NETWORK_PRIOR", "LIFT_CHECKS", "LIFT_CHECKS_MORE", "LIFT_ENOUGH",
+           "lift_check_pieces", "lift_checks",
            "lift_check_threshold"]
 
 #: the levers a ranking is made of
@@ -112,6 +116,9 @@ TOP_K = 12
 NO_NETWORK_PRIOR = 0.5
 #: best candidates the lift lever may lift on the planned-on shape
 LIFT_CHECKS = 16
+#: further candidates the lift lever lifts where fewer than :data:`LIFT_ENOUGH` of the first
+#: :data:`LIFT_CHECKS` held
+LIFT_CHECKS_MORE = 16
 #: the lift lever stops once this many grasps have held (``grasp evaluate`` executes 5)
 LIFT_ENOUGH = 5
 #: frictions of the lift lever's checks, tried in turn: the low end and the middle of the
@@ -435,11 +442,13 @@ def lift_check_pieces(mesh, coacd_options: Optional[dict] = None) -> list:
 
 
 def lift_checks(grasps, mesh, table=None, n: int = LIFT_CHECKS,
-                frictions=LIFT_CHECK_FRICTIONS, enough: int = LIFT_ENOUGH) -> list:
+                frictions=LIFT_CHECK_FRICTIONS, enough: int = LIFT_ENOUGH,
+                more: int = 0) -> list:
     """The lowest friction at which each of the first ``n`` grasps lifts its planned-on shape.
 
     Down the list at the first friction, then the failed grasps at the next, and so on,
-    stopping once ``enough`` grasps have held.
+    stopping once ``enough`` grasps have held; where fewer than ``enough`` of the first
+    ``n`` held, the next ``more`` the same way.
 
     Parameters
     ----------
@@ -454,18 +463,21 @@ def lift_checks(grasps, mesh, table=None, n: int = LIFT_CHECKS,
         Friction coefficients tried in turn, lowest first.
     enough : int
         Stop once this many grasps have held.
+    more : int
+        Grasps after the first ``n`` lifted where fewer than ``enough`` of those held.
 
     Returns
     -------
     list of float or None
-        Per grasp of the first ``n``: the first of ``frictions`` at which it held, ``inf``
-        if it failed at every friction it was lifted at, None if it was not lifted (enough
-        had held before its turn).
+        Per grasp of the first ``n + more``: the first of ``frictions`` at which it held,
+        ``inf`` if it failed at every friction it was lifted at, None if it was not lifted
+        (enough had held before its turn).
     """
     from .lift import lift_test
     from .mass import DENSITY, mesh_volume
 
-    head = list(grasps)[:max(int(n), 0)]
+    n = max(int(n), 0)
+    head = list(grasps)[:n + max(int(more), 0)]
     if not head:
         return []
     pieces = lift_check_pieces(mesh)
@@ -473,24 +485,30 @@ def lift_checks(grasps, mesh, table=None, n: int = LIFT_CHECKS,
         return [None] * len(head)
     mass = max(mesh_volume(mesh)[0] * DENSITY, 1e-3)
     out, held = [None] * len(head), 0
-    for f in frictions:
-        for i, g in enumerate(head):
-            if held >= int(enough):
-                return out
-            if out[i] is not None and np.isfinite(out[i]):
-                continue                                 # held at a lower friction
-            try:
-                ok = lift_test(pieces, g.pose, g.config, mass=mass, friction=float(f),
-                               table=table, preshape=g.preshape,
-                               slide=getattr(g, "slide", None) is not None).success
-            except ValueError:
-                # MuJoCo could not build this hand and shape (InputError is a ValueError
-                # too): no verdict, the grasp keeps its place after the checked ones
-                continue
-            if ok:
-                out[i], held = float(f), held + 1
-            else:
-                out[i] = np.inf
+    # the first n at every friction; only where fewer than ``enough`` held among them the
+    # next ones, at every friction in turn: an object with few grasps that hold (a heavy
+    # lid, a thin bar) gets a deeper search, the others the same verdicts and cost as before
+    first = min(n, len(head)) or len(head)
+    for block in (range(first), range(first, len(head))):
+        for f in frictions:
+            for i in block:
+                if held >= int(enough):
+                    return out
+                if out[i] is not None and np.isfinite(out[i]):
+                    continue                                 # held at a lower friction
+                g = head[i]
+                try:
+                    ok = lift_test(pieces, g.pose, g.config, mass=mass, friction=float(f),
+                                   table=table, preshape=g.preshape,
+                                   slide=getattr(g, "slide", None) is not None).success
+                except ValueError:
+                    # MuJoCo could not build this hand and shape (InputError is a ValueError
+                    # too): no verdict, the grasp keeps its place after the checked ones
+                    continue
+                if ok:
+                    out[i], held = float(f), held + 1
+                else:
+                    out[i] = np.inf
     return out
 
 
@@ -502,7 +520,7 @@ def _score(epsilon, volume) -> np.ndarray:
 def rank_grasps(grasps, ranking=None, collider: Optional[ObjectCollider] = None,
                 completion=None, observed=None, center=None, radius: Optional[float] = None,
                 n_samples: int = N_SAMPLES, top_k: int = TOP_K, seed=0, table=None,
-                n_lift_checks: int = LIFT_CHECKS) -> list:
+                n_lift_checks: int = LIFT_CHECKS, n_lift_more: Optional[int] = None) -> list:
     """Order candidate grasps, best first, by the levers of ``ranking``.
 
     Parameters
@@ -527,6 +545,9 @@ def rank_grasps(grasps, ranking=None, collider: Optional[ObjectCollider] = None,
         The support plane, for the ``lift`` lever's check.
     n_lift_checks : int
         How many of the best candidates the ``lift`` lever lifts.
+    n_lift_more : int, optional
+        How many more it lifts where fewer than :data:`LIFT_ENOUGH` of those held (default
+        :data:`LIFT_CHECKS_MORE`).
 
     Returns
     -------
@@ -579,9 +600,10 @@ def rank_grasps(grasps, ranking=None, collider: Optional[ObjectCollider] = None,
     if "lift" in levers:
         if collider is None:
             raise InputError("the lift ranking needs the collider of the mesh planned on")
-        head = order[:int(n_lift_checks)]
+        more = LIFT_CHECKS_MORE if n_lift_more is None else int(n_lift_more)
+        head = order[:int(n_lift_checks) + more]
         verdicts = lift_checks([grasps[k] for k in head], collider.mesh, table=table,
-                               n=len(head))
+                               n=int(n_lift_checks), more=more)
         checked = {k: v for k, v in zip(head, verdicts) if v is not None}
 
         def group(k):
