@@ -55,9 +55,10 @@ ablation can measure what each buys (``docs/results/grasping/ranking_ablation.md
 Names join levers with ``+`` (``confidence+robust``); ``combined`` is both.  The default,
 :data:`DEFAULT_RANKING`, is ``lift``: on the table-top benchmark it held more lifts than
 ``energy`` for every method, 176 against 145 of 297 paired trials over the three completion
-methods (47 held only with it, 16 only with ``energy``, McNemar p = 0.0001; ``cnn`` alone 64
-against 50 of 99, p = 0.0026), where no other lever did
-(``docs/results/grasping/ranking_ablation_tabletop.md``).  It needs the physics extra
+methods (47 held only with it, 16 only with ``energy``, McNemar p = 0.0001), where no other
+lever did; with the sliding pinches and the deeper check ``cnn`` holds 71 of 99 live lifts
+with it against ``energy``'s 62, ``confidence``'s 59 and ``robust``'s 52, and 71 with
+``confidence+lift`` (``docs/results/grasping/ranking_ablation_tabletop.md``).  It needs the physics extra
 (MuJoCo and CoACD); without it the default is ``energy`` (:func:`default_ranking`), and
 naming ``lift`` is refused.  Force-closure grasps always come first.
 
