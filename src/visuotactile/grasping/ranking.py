@@ -491,9 +491,7 @@ def lift_checks(grasps, mesh, table=None, n: int = LIFT_CHECKS,
     # lid, a thin bar) gets a deeper search, the others the same verdicts and cost as before
     first = min(n, len(head)) or len(head)
     for block in (range(first), range(first, len(head))):
-        # past the first n, the lowest friction only: of the grasps found there at the
-        # middle one, 2 of 11 held on the true object (against 37 of 61 at the lowest)
-        for f in (frictions if block.start == 0 else frictions[:1]):
+        for f in frictions:
             for i in block:
                 if held >= int(enough):
                     return out
