@@ -58,9 +58,9 @@ Names join levers with ``+`` (``confidence+robust``); ``combined`` is both.  The
 methods (47 held only with it, 16 only with ``energy``, McNemar p = 0.0001), where no other
 lever did; with the sliding pinches and the deeper check ``cnn`` holds 71 of 99 live lifts
 with it against ``energy``'s 62, ``confidence``'s 59 and ``robust``'s 52, and 71 with
-``confidence+lift`` (``docs/results/grasping/ranking_ablation_tabletop.md``).  It needs the physics extra
-(MuJoCo and CoACD); without it the default is ``energy`` (:func:`default_ranking`), and
-naming ``lift`` is refused.  Force-closure grasps always come first.
+``confidence+lift`` (``docs/results/grasping/ranking_ablation_tabletop.md``).  It needs the
+physics extra (MuJoCo and CoACD); without it the default is ``energy``
+(:func:`default_ranking`), and naming ``lift`` is refused.  Force-closure grasps always come first.
 
 >>> parse_ranking("confidence+robust")
 ('confidence', 'robust')
@@ -89,8 +89,7 @@ __all__ = ["LEVERS", "RANKINGS", "DEFAULT_RANKING", "FALLBACK_RANKING", "default
            "grasp_confidence", "perturbations", "robust_quality", "rank_grasps",
            "TRANSLATION_ERROR", "ROTATION_ERROR", "TILT_ERROR", "N_SAMPLES", "TOP_K",
            "NO_NETWORK_PRIOR", "LIFT_CHECKS", "LIFT_CHECKS_MORE", "LIFT_ENOUGH",
-           "lift_check_pieces", "lift_checks",
-           "lift_check_threshold"]
+           "lift_check_pieces", "lift_checks", "lift_check_threshold"]
 
 #: the levers a ranking is made of
 LEVERS = ("energy", "confidence", "robust", "lift")
@@ -486,10 +485,10 @@ def lift_checks(grasps, mesh, table=None, n: int = LIFT_CHECKS,
         return [None] * len(head)
     mass = max(mesh_volume(mesh)[0] * DENSITY, 1e-3)
     out, held = [None] * len(head), 0
-    # the first n at every friction; only where fewer than ``enough`` held among them the
-    # next ones, at every friction in turn: an object with few grasps that hold (a heavy
-    # lid, a thin bar) gets a deeper search, the others the same verdicts and cost as before
-    first = min(n, len(head)) or len(head)
+    # the first n at every friction, then the next ones the same way; the loop returns as
+    # soon as ``enough`` have held, so only an object with few grasps that hold (a heavy
+    # lid, a thin bar) gets the deeper search, the others the same verdicts at the same cost
+    first = min(n, len(head))
     for block in (range(first), range(first, len(head))):
         for f in frictions:
             for i in block:

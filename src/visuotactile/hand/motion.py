@@ -36,8 +36,8 @@ from .clearance import hand_clearance
 from .collision import ObjectCollider, segment_distances
 from .kinematics import DISTAL_LINKS, PROXIMAL_LINKS, HandConfig
 
-__all__ = ["approach_to_contact", "auto_grasp", "slide_grasp", "can_slide", "APPROACH_STEP", "JOINT_STEP",
-           "SLIDE_STEP", "SLIDE_RISE", "SLIDE_MIN_DESCENT", "SLIDE_REACH"]
+__all__ = ["approach_to_contact", "auto_grasp", "slide_grasp", "can_slide", "APPROACH_STEP",
+           "JOINT_STEP", "SLIDE_STEP", "SLIDE_RISE", "SLIDE_MIN_DESCENT", "SLIDE_REACH"]
 
 #: passes a link whose clearance bound came out 0 waits before it is bounded again (it is
 #: queried meanwhile): a link resting on the object keeps its bound at 0, and bounding it
