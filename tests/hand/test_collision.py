@@ -149,3 +149,28 @@ def test_bad_bodies():
         ObjectCollider([])
     with pytest.raises(InputError, match="trimesh.Trimesh"):
         ObjectCollider([trimesh.creation.box(), "box.stl"])
+
+
+def test_the_separating_axis_prefilter_changes_no_verdict(monkeypatch):
+    # links_collide skips fcl for links a separating axis keeps off the object; the
+    # verdicts must be those of fcl alone, for hands around, touching and inside a mug
+    import visuotactile.hand.collision as collision
+
+    mug = trimesh.creation.annulus(r_min=0.03, r_max=0.04, height=0.1)
+    collider = ObjectCollider(mug)
+    hand = BarrettHand()
+    rng = np.random.default_rng(3)
+    poses = []
+    for _ in range(300):
+        pose = palm_pose_from_approach(rng.uniform(-0.12, 0.12, 3), rng.normal(size=3),
+                                       rng.uniform(0, 2 * np.pi))
+        config = HandConfig(spread=rng.uniform(0, np.pi), proximal=rng.uniform(0, 2.4, 3),
+                            distal=rng.uniform(0, 0.8, 3))
+        poses.append(hand.link_poses(config, pose))
+    links = np.arange(9)
+    with_filter = [collider.links_collide(links, p) for p in poses]
+    monkeypatch.setattr(collision, "_PREFILTER", 10 ** 6)
+    without = [collider.links_collide(links, p) for p in poses]
+    np.testing.assert_array_equal(with_filter, without)
+    hits = np.concatenate(without)
+    assert 0.05 < hits.mean() < 0.95           # the poses test both verdicts

@@ -99,3 +99,15 @@ def test_bad_input():
         HandConfig.from_array(np.zeros(6))
     with pytest.raises(InputError, match="non-zero"):
         palm_pose_from_approach([0, 0, 0], [0, 0, 0])
+
+
+def test_all_fingers_at_once_equal_each_finger():
+    hand = BarrettHand()
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        spread = rng.uniform(0, np.pi)
+        p, d = rng.uniform(0, 2.4, 3), rng.uniform(0, 0.84, 3)
+        each = np.stack([hand.finger_link_poses(f, spread, p[f], d[f]) for f in range(3)])
+        bases = [hand.finger_base(f, spread) for f in range(3)]
+        np.testing.assert_array_equal(hand.fingers_link_poses(spread, p, d), each)
+        np.testing.assert_array_equal(hand.fingers_link_poses(spread, p, d, bases), each)

@@ -52,6 +52,9 @@ _SUPPORT_BLOCK = 1 << 16
 #: margin taken off every clearance bound, metres: fcl may call primitives this close (far
 #: below the contact threshold) colliding
 _CLEARANCE_MARGIN = 1e-6
+#: links left by the bounding spheres from which a separating-axis bound is worth computing
+#: before the exact queries
+_PREFILTER = 3
 
 
 @dataclass(frozen=True)
@@ -299,7 +302,12 @@ class ObjectCollider:
         d = poses[:, :3, 3] - self.center
         reach = self.radius + self._link_radius[links]
         out = np.zeros(len(links), dtype=bool)
-        for k in np.flatnonzero(np.einsum("ij,ij->i", d, d) <= reach * reach):
+        near = np.flatnonzero(np.einsum("ij,ij->i", d, d) <= reach * reach)
+        if len(near) >= _PREFILTER:
+            # a link that a separating axis keeps off the object cannot collide: one
+            # vectorised bound for all of them spares most of fcl's exact queries
+            near = near[self.clearance(links[near], poses[near]) <= 0.0]
+        for k in near:
             out[k] = self._narrow(int(links[k]), poses[k])
             if first and out[k]:
                 break

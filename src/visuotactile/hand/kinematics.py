@@ -148,9 +148,9 @@ def palm_pose_from_approach(position, approach, roll: float = 0.0) -> np.ndarray
     z = z / n
     # any vector not parallel to z seeds the perpendicular basis; roll then turns it
     seed = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(seed, z)
+    x = _cross(seed, z)
     x /= np.linalg.norm(x)
-    y = np.cross(z, x)
+    y = _cross(z, x)
     c, s = np.cos(roll), np.sin(roll)
     T = np.eye(4)
     T[:3, 0] = c * x + s * y
@@ -333,42 +333,74 @@ class BarrettHand:
             joint, u = self.finger_base(finger, spread)
             # box y axis along the spread link, its top level with the finger joints, just
             # under the palm face: only the part reaching past the palm's outline can touch
-            out[k + 1, :3, :3] = np.column_stack([np.cross(u, z), u, z])
+            out[k + 1, :3, :3] = np.column_stack([_cross(u, z), u, z])
             out[k + 1, :3, 3] = joint - 0.5 * self.spread_link * u
             out[k + 1, 2, 3] = self.joint_height - kh / 2.0
         return out
 
     def finger_link_poses(self, finger: int, spread: float, proximal: float,
-                          distal: float) -> np.ndarray:
+                          distal: float, base=None) -> np.ndarray:
         """Poses (palm frame) of one finger's proximal and distal capsules.
 
         Each capsule's frame has its z axis along the link, its x axis along the joint axis
         and its origin at the middle of the capsule's axis segment.
 
+        Parameters
+        ----------
+        finger : int
+        spread, proximal, distal : float
+            Joint values, radians.
+        base : tuple, optional
+            ``finger_base(finger, spread)``, if already known (a closing keeps the spread).
+
         Returns
         -------
         (2, 4, 4) float
         """
-        # written out in scalars: this runs at every closing step, where numpy's small-array
-        # overhead (np.cross above all) would dominate the collision queries
-        (px, py, pz), (ux, uy, _) = self.finger_base(finger, spread)
-        out = np.zeros((2, 4, 4))
-        out[:, 3, 3] = 1.0
+        return np.array(self._finger_rows(finger, spread, proximal, distal, base))
+
+    def fingers_link_poses(self, spread: float, proximal, distal, bases=None) -> np.ndarray:
+        """:meth:`finger_link_poses` of the three fingers at once.
+
+        Parameters
+        ----------
+        spread : float
+        proximal, distal : (3,) float
+            Each finger's joint values, radians.
+        bases : sequence of 3 tuples, optional
+            ``finger_base(f, spread)`` of each finger, if already known.
+
+        Returns
+        -------
+        (3, 2, 4, 4) float
+        """
+        return np.array([self._finger_rows(f, spread, proximal[f], distal[f],
+                                           None if bases is None else bases[f])
+                         for f in range(3)])
+
+    def _finger_rows(self, finger: int, spread: float, proximal, distal, base) -> list:
+        # written out in plain floats, the matrices as nested lists for one np.array call:
+        # this runs at every closing step, where numpy's small-array overhead (np.cross,
+        # item assignment) would dominate the collision queries
+        (px, py, pz), (ux, uy, _) = self.finger_base(finger, spread) if base is None else base
+        ux, uy = float(ux), float(uy)
+        ox, oy, oz = float(px), float(py), float(pz)
         half = (0.5 * self.proximal_link, 0.5 * (self.distal_link - self.distal_radius))
         angles = (proximal, proximal + distal + self.distal_rest)
-        ox, oy, oz = px, py, pz
+        rows = []
         for k in range(2):
-            c, s = np.cos(angles[k]), np.sin(angles[k])
-            # columns: joint axis u x z, then d x axis, then the link direction d
-            out[k, :3, 0] = (uy, -ux, 0.0)
-            out[k, :3, 1] = (s * ux, s * uy, -c)
-            out[k, :3, 2] = (c * ux, c * uy, s)
+            c, s = float(np.cos(angles[k])), float(np.sin(angles[k]))
             h = half[k]
-            out[k, :3, 3] = (ox + h * c * ux, oy + h * c * uy, oz + h * s)
+            # columns: joint axis u x z, then d x axis, then the link direction d, then the
+            # middle of the capsule's axis
+            rows.append(((uy, s * ux, c * ux, ox + h * c * ux),
+                         (-ux, s * uy, c * uy, oy + h * c * uy),
+                         (0.0, -c, s, oz + h * s),
+                         (0.0, 0.0, 0.0, 1.0)))
             # the distal joint, where the second link starts
             ox, oy, oz = (ox + self.proximal_link * c * ux, oy + self.proximal_link * c * uy,
                           oz + self.proximal_link * s)
-        return out
+        return rows
 
     def link_poses(self, config: HandConfig, palm_pose=None) -> np.ndarray:
         """Poses of all links' collision primitives (``LINK_NAMES`` order).
@@ -385,10 +417,9 @@ class BarrettHand:
         """
         out = np.empty((9, 4, 4))
         out[:3] = self.palm_link_poses(config.spread)
-        for i in range(3):
-            two = self.finger_link_poses(i, config.spread, config.proximal[i], config.distal[i])
-            out[PROXIMAL_LINKS[i]] = two[0]
-            out[DISTAL_LINKS[i]] = two[1]
+        fingers = self.fingers_link_poses(config.spread, config.proximal, config.distal)
+        out[list(PROXIMAL_LINKS)] = fingers[:, 0]
+        out[list(DISTAL_LINKS)] = fingers[:, 1]
         if palm_pose is not None:
             out = np.asarray(palm_pose, dtype=np.float64) @ out
         return out
@@ -405,6 +436,18 @@ class BarrettHand:
     def distal_reach(self) -> float:
         """Largest distance of a distal-link surface point from the distal joint axis."""
         return self.distal_link + self.distal_radius
+
+
+def _cross(a, b) -> np.ndarray:
+    """``np.cross`` of two 3-vectors, the same products and differences in plain floats.
+
+    The palm's frames are built some hundred thousand times in a grasp evaluation, where
+    ``np.cross``'s handling of general arrays costs more than the arithmetic; the results
+    are bit for bit those of ``np.cross``.
+    """
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def _apply(T, pts: np.ndarray) -> np.ndarray:

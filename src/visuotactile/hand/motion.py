@@ -235,7 +235,7 @@ def auto_grasp(collider: ObjectCollider, pose, config: HandConfig, target: HandC
         key = (pp.tobytes(), dd.tobytes())
         if last.get("key") != key:
             # kept for one state: a free step's links are the next state's
-            local = np.stack([hand.finger_link_poses(f, spread, pp[f], dd[f]) for f in range(3)])
+            local = hand.fingers_link_poses(spread, pp, dd, bases)
             centre, axis = local[..., :3, 3], local[..., :3, 2]
             reach = cap_half[None, :, None] * axis
             last.update(key=key, links=(local, np.stack([centre - reach, centre + reach], axis=2)))
