@@ -53,7 +53,8 @@ _SUPPORT_BLOCK = 1 << 16
 #: below the contact threshold) colliding
 _CLEARANCE_MARGIN = 1e-6
 #: links left by the bounding spheres from which a separating-axis bound is worth computing
-#: before the exact queries
+#: before the exact queries (the queries of planning on a pear: 15 % less time in
+#: links_collide from any value of 1 to 6, within 5 % of each other)
 _PREFILTER = 3
 
 
