@@ -339,7 +339,7 @@ class BarrettHand:
         return out
 
     def finger_link_poses(self, finger: int, spread: float, proximal: float,
-                          distal: float, base=None) -> np.ndarray:
+                          distal: float) -> np.ndarray:
         """Poses (palm frame) of one finger's proximal and distal capsules.
 
         Each capsule's frame has its z axis along the link, its x axis along the joint axis
@@ -350,14 +350,12 @@ class BarrettHand:
         finger : int
         spread, proximal, distal : float
             Joint values, radians.
-        base : tuple, optional
-            ``finger_base(finger, spread)``, if already known (a closing keeps the spread).
 
         Returns
         -------
         (2, 4, 4) float
         """
-        return np.array(self._finger_rows(finger, spread, proximal, distal, base))
+        return np.array(self._finger_rows(finger, spread, proximal, distal, None))
 
     def fingers_link_poses(self, spread: float, proximal, distal, bases=None) -> np.ndarray:
         """:meth:`finger_link_poses` of the three fingers at once.
@@ -368,7 +366,8 @@ class BarrettHand:
         proximal, distal : (3,) float
             Each finger's joint values, radians.
         bases : sequence of 3 tuples, optional
-            ``finger_base(f, spread)`` of each finger, if already known.
+            ``finger_base(f, spread)`` of each finger, if already known (a closing keeps
+            the spread).
 
         Returns
         -------
