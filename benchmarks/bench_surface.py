@@ -5,7 +5,9 @@ the same probabilities with every extractor of :mod:`visuotactile.completion.sur
 scores the meshes against the true mesh: mesh Jaccard at 80^3 (Table I), the Hausdorff mean
 (Table II) and the extraction time.
 
-The probabilities come from a trained network (``--model``) or, until one exists, from a
+The probabilities come from a trained network (``--model``), from the true occupancy
+itself (``--model truth``: what a perfect 40^3 network would give, so the figure is the ceiling
+that the grid's resolution and the extractor set), or from a
 synthetic stand-in: the ground truth thickened or thinned behind its visible surface (the
 typical error of a completion network: how far the unseen back extends), blurred, and
 perturbed near the surface by smooth noise.
@@ -109,7 +111,10 @@ def main(argv=None) -> int:
     ap.add_argument("--n-meshes", type=int, default=6)
     ap.add_argument("--views", type=int, default=2, help="views per mesh")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--model", default=None, help="a trained MODEL.pt (default: synthetic outputs)")
+    ap.add_argument("--model", default=None,
+                    help="a trained MODEL.pt or shipped name; 'truth' meshes the true 40^3 "
+                         "occupancy itself (what a perfect network would give: the ceiling of "
+                         "the 40^3 representation and the extractor); default: synthetic outputs")
     ap.add_argument("--variants", default="marching-cubes,varley2017,carved",
                     help=f"comma-separated, of: {', '.join(VARIANTS)}")
     ap.add_argument("--out", type=Path, default=None, help="write the results as JSON")
@@ -123,14 +128,16 @@ def main(argv=None) -> int:
         print(f"bench_surface: unknown variants {unknown}; known: {list(VARIANTS)}", file=sys.stderr)
         return 2
     net = None
-    if args.model:
+    if args.model and args.model != "truth":
         from visuotactile.completion.cnn import network_input, resolve_model
         net = resolve_model(args.model, "cnn")
     rng = np.random.default_rng(args.seed)
     cases = []
     for name, view, mesh, depth, touches, grid, truth in views(args.meshes, args.n_meshes,
                                                                  args.views, args.seed):
-        if net is None:
+        if args.model == "truth":
+            prob = truth.astype(np.float32)
+        elif net is None:
             prob = synthetic_probabilities(truth, rng)
         else:
             x = network_input(net, grid.voxelize(depth), grid.voxelize(touches),

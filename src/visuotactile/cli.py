@@ -295,6 +295,10 @@ def _add_scoring(sub) -> None:
     p.add_argument("--model", action="append", default=[], metavar="METHOD=MODEL.pt",
                    help="complete a network method with these weights instead of the shipped "
                         "ones, e.g. cnn=runs/cnn.pt (repeatable)")
+    p.add_argument("--symmetric", action="store_true",
+                   help="network methods: average each network over the grid's 8 mirror "
+                        "images, as 'complete --symmetric' (more accurate, about 2x the "
+                        "network's time)")
     p.add_argument("--split", choices=["all", "holdout_mesh", "train_mesh", "unseen_mesh"],
                    default="all",
                    help="only the meshes of this split of the shipped cnn's training data, e.g. "
@@ -347,6 +351,12 @@ def _add_grasp(sub) -> None:
     g.add_argument("--directions", type=int, default=24,
                    help="approach directions sampled per completion, times 4 spreads and 2 rolls "
                         "(default 24)")
+    g.add_argument("--model", action="append", default=[], metavar="METHOD=MODEL.pt",
+                   help="plan on a network method completed with these weights instead of the "
+                        "shipped ones, e.g. cnn=runs/cnn.pt (repeatable)")
+    g.add_argument("--symmetric", action="store_true",
+                   help="network methods: average each network over the grid's 8 mirror "
+                        "images (the confidence rankings then also weigh their spread)")
     g.add_argument("--no-lift", action="store_true",
                    help="skip the MuJoCo lift test (Table V's lift success)")
     g.add_argument("--ranking", default=None, metavar="NAME", help=RANKING_HELP)

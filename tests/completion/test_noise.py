@@ -3,7 +3,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from visuotactile.completion.noise import NOISE_FLOOR, NOISY_MARGIN, depth_noise, silhouette_margin
+from visuotactile.completion.noise import (NOISE_FLOOR, NOISY_MARGIN, NOISY_SMOOTHING, SMOOTHING_RANGE,
+                                          depth_noise, depth_smoothing, silhouette_margin)
+from visuotactile.errors import InputError
 from visuotactile.sensing.camera import Camera, render_depth
 from visuotactile.sensing.noise import KinectNoise
 
@@ -65,3 +67,42 @@ def test_a_noisy_cameras_silhouette_no_longer_cuts_the_object():
     truth = solid_occupancy(rod, grid).astype(np.float64)
     assert np.array_equal(carved_surface(truth, grid, clean).vertices,
                           carved_surface(truth, grid, clean, silhouette_margin=0.0).vertices)
+
+
+def test_a_noisy_cameras_depth_is_smoothed_along_its_surfaces():
+    # a perfect network (the true occupancy) under a Kinect view of a box: the carved
+    # surface passes through the observed depth, so smoothing that depth along the faces
+    # brings the seen faces closer to the box and raises the mesh Jaccard
+    from visuotactile.completion.surface import carved_surface
+    from visuotactile.grid import VoxelGrid
+    from visuotactile.metrics import mesh_jaccard
+    from visuotactile.voxelize import solid_occupancy
+
+    box = trimesh.creation.box((0.09, 0.07, 0.05))
+    box.apply_transform(trimesh.transformations.euler_matrix(0.5, 0.4, 0.3))
+    box.apply_translation([0.0, 0.0, 0.9])
+    noisy = render_depth(box, Camera(), noise=KinectNoise(), seed=1)
+    sigma = depth_noise(noisy)
+    assert depth_smoothing(noisy) == (NOISY_SMOOTHING, pytest.approx(SMOOTHING_RANGE * sigma))
+    grid = VoxelGrid.from_points(noisy)
+    truth = solid_occupancy(box, grid).astype(np.float64)
+    rough = carved_surface(truth, grid, noisy)                   # the default: none
+    smooth = carved_surface(truth, grid, noisy, depth_smoothing="auto")
+    assert mesh_jaccard(smooth, box) > mesh_jaccard(rough, box) + 0.002
+
+    def seen_side_error(mesh):
+        # distance to the box of the mesh's vertices that face the camera
+        v = mesh.vertices[(mesh.vertex_normals * mesh.vertices).sum(axis=1) < 0]
+        return np.abs(trimesh.proximity.signed_distance(box, v)).mean()
+
+    assert seen_side_error(smooth) < 0.8 * seen_side_error(rough)
+    # a clean camera's depth is left as it is
+    clean = render_depth(box, Camera())
+    assert depth_smoothing(clean) == (0.0, 0.0)
+    grid = VoxelGrid.from_points(clean)
+    truth = solid_occupancy(box, grid).astype(np.float64)
+    assert np.array_equal(carved_surface(truth, grid, clean, depth_smoothing="auto").vertices,
+                          carved_surface(truth, grid, clean).vertices)
+    for bad in ("lots", -1.0):
+        with pytest.raises(InputError, match="depth_smoothing must be a number of pixels"):
+            carved_surface(truth, grid, clean, depth_smoothing=bad)

@@ -145,3 +145,27 @@ def test_protocols_share_the_views_and_differ_in_sensing():
     assert runs["noisy"]["config"]["noise"] == "kinect" and runs["hand"]["config"]["touch"] == "hand"
     with pytest.raises(ValueError, match="protocol"):
         evaluate_objects([("box", box)], views=1, methods=["partial"], protocol="outdoor")
+
+
+def test_evaluate_symmetric_averages_the_networks_mirror_images(tmp_path):
+    from visuotactile.completion import complete
+    from visuotactile.metrics import jaccard
+
+    d = tmp_path / "meshes"
+    d.mkdir()
+    box = trimesh.creation.box((0.05, 0.09, 0.03))
+    box.export(d / "box.stl")
+    plain, mirrored = tmp_path / "plain.json", tmp_path / "mirrored.json"
+    for out, extra in ((plain, []), (mirrored, ["--symmetric"])):
+        assert main(["evaluate", "--meshes", str(d), "--views", "1", "--methods",
+                     "cnn,convex-hull", "--out", str(out)] + extra) == 0
+    a, b = (json.loads(p.read_text()) for p in (plain, mirrored))
+    assert "symmetric" not in a["config"] and b["config"]["symmetric"] is True
+    # the run's cnn case is the mirror-averaged completion of its view; the hull is untouched
+    view = simulate_views("box", box, 1, seed=[0, 0])[0]
+    c = complete(view.observation.depth, view.observation.tactile, method="cnn", symmetric=True)
+    case = {row["method"]: row for row in b["cases"]}
+    assert case["cnn"]["jaccard_40"] == pytest.approx(float(jaccard(c.occupancy, view.truth)))
+    before = {row["method"]: row for row in a["cases"]}
+    assert case["convex-hull"]["jaccard_80"] == before["convex-hull"]["jaccard_80"]
+    assert case["cnn"]["jaccard_40"] != before["cnn"]["jaccard_40"]

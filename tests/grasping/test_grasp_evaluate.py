@@ -222,3 +222,39 @@ def test_tabletop_live_run_with_touches_above_the_table(tmp_path):
                                sensing=protocol_sensing("live"))[0]
     assert view.table is not None
     assert plane_height(view.table, view.observation.tactile).min() > -0.012
+
+
+def test_cli_plans_on_given_weights_mirror_averaged(tmp_path, capsys):
+    """``--model cnn=FILE`` and ``--symmetric``: the run completes with those weights,
+    averaged over the mirror images, and its record says so (config and provenance)."""
+    import shutil
+
+    from visuotactile.models.checkpoint import shipped_weights
+
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    objects()[0][1].export(meshes / "box.stl")
+    weights = tmp_path / "my_cnn.pt"
+    shutil.copy(shipped_weights("cnn"), weights)
+    base = ["grasp", "evaluate", "--meshes", str(meshes), "--views", "1", "--methods",
+            "cnn,convex-hull", "--directions", "2", "--grasps", "1", "--no-lift", "--setup",
+            "floating"]
+    plain, mirrored = tmp_path / "plain.json", tmp_path / "mirrored.json"
+    assert main(base + ["--out", str(plain)]) == 0
+    assert main(base + ["--model", f"cnn={weights}", "--symmetric", "--out", str(mirrored)]) == 0
+    a, b = (json.loads(p.read_text()) for p in (plain, mirrored))
+    assert "symmetric" not in a["config"] and "models" not in a["config"]
+    assert b["config"]["symmetric"] is True and b["config"]["models"] == {"cnn": str(weights)}
+    assert b["provenance"]["weights"]["cnn"]["path"] == str(weights)
+    assert b["provenance"]["weights"]["cnn"]["sha256"] == a["provenance"]["weights"]["cnn"]["sha256"]
+    by = {(r["method"], tag): r for tag, d in (("a", a), ("b", b)) for r in d["cases"]}
+    # the hull is no network: the same grasp; the mirror-averaged cnn grasps another shape
+    assert by[("convex-hull", "a")]["pose_error_mm"] == by[("convex-hull", "b")]["pose_error_mm"]
+    assert by[("cnn", "a")]["grasps"] != by[("cnn", "b")]["grasps"]
+    # a --model that is not METHOD=FILE is one line, before any work
+    capsys.readouterr()
+    bad = tmp_path / "bad.json"
+    assert main(base + ["--model", "cnn=missing.pt", "--out", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--model takes METHOD=MODEL.pt" in err and len(err.splitlines()) == 1
+    assert not bad.exists()

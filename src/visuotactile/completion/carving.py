@@ -34,8 +34,8 @@ from scipy.spatial import cKDTree
 
 from ..errors import InputError
 
-__all__ = ["DepthImage", "OccluderDepth", "depth_image", "occluder_depth", "observation_bounds", "touch_bounds",
-           "support_bounds"]
+__all__ = ["DepthImage", "OccluderDepth", "depth_image", "smooth_depth", "occluder_depth",
+           "observation_bounds", "touch_bounds", "support_bounds"]
 
 #: projected points used to estimate the pixel pitch (more adds time, not accuracy)
 _PITCH_SAMPLES = 2000
@@ -175,6 +175,88 @@ def depth_image(points, pitch: float | None = None, pad: int = 2) -> DepthImage:
                       ndimage.distance_transform_edt(silhouette) - 0.5,
                       0.5 - ndimage.distance_transform_edt(~silhouette))
     return DepthImage(z=z, seen=seen, inside=inside, lo=lo, pitch=float(pitch))
+
+
+def smooth_depth(image: DepthImage, sigma: float, depth_range: float) -> DepthImage:
+    """The image with its observed depth smoothed along the surface, not across edges.
+
+    Each observed pixel's depth becomes that of a plane fitted by weighted least squares to
+    the observed pixels around it (locally weighted regression, Cleveland 1979, "Robust
+    locally weighted regression and smoothing scatterplots"), with the weights of a
+    bilateral filter (Tomasi and Manduchi 1998, "Bilateral filtering for gray and color
+    images"): a Gaussian of ``sigma`` pixels over the image and a box of ``depth_range``
+    metres over depth.  So a noisy camera's depth is averaged along a surface while a step
+    in depth (a handle in front of a body) stays a step, and the plane, unlike a plain
+    mean, keeps a sloped surface where it is near the outline, where the neighbours lie
+    on one side only (a mean would pull the rim of a rounded object towards the camera).
+    A pixel whose neighbours do not span a plane gets their weighted mean.  Pixels without
+    an observation keep their value.  Written here rather than taken from scikit-image's
+    ``denoise_bilateral``, which fits no plane and has no mask of observed pixels.
+
+    Parameters
+    ----------
+    image : DepthImage
+    sigma : float
+        Spatial standard deviation, pixels (> 0); the window reaches 2 sigma.
+    depth_range : float
+        Largest depth difference of a neighbour that is taken in, metres (> 0).
+
+    Returns
+    -------
+    DepthImage
+        The same raster and silhouette, ``z`` smoothed where ``seen``.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> u, v = np.meshgrid(np.linspace(-0.05, 0.05, 41), np.linspace(-0.05, 0.05, 41))
+    >>> z = 1.0 + np.where(u < 0, 0.0, 0.05) + rng.normal(0, 0.003, u.shape)   # a 5 cm step
+    >>> img = depth_image(np.c_[u.ravel() * z.ravel(), v.ravel() * z.ravel(), z.ravel()])
+    >>> out = smooth_depth(img, 2.0, 0.01)
+    >>> flat = img.seen & (np.abs(img.z - 1.0) < 0.02)
+    >>> bool(np.std(out.z[flat]) < 0.5 * np.std(img.z[flat]))        # the noise falls ...
+    True
+    >>> bool(np.abs(out.z[flat] - 1.0).max() < 0.01)                  # ... the step stays
+    True
+    """
+    if not (float(sigma) > 0 and float(depth_range) > 0):
+        raise InputError(f"smooth_depth needs sigma > 0 pixels and depth_range > 0 metres; "
+                         f"got {sigma} and {depth_range}")
+    z, seen = image.z, image.seen
+    r = int(np.ceil(2.0 * sigma))
+    H, W = z.shape
+    zp = np.pad(z, r, mode="edge")
+    sp = np.pad(seen, r)
+    # the weighted normal equations of z ~ a + b du + c dv at every pixel at once: six
+    # moments of the offsets and three of the depth, each an image
+    m = {k: np.zeros((H, W)) for k in ("1", "u", "v", "uu", "uv", "vv", "z", "uz", "vz")}
+    for du in range(-r, r + 1):
+        for dv in range(-r, r + 1):
+            zz = zp[r + du:r + du + H, r + dv:r + dv + W]
+            w = np.exp(-(du * du + dv * dv) / (2.0 * sigma * sigma)) * (
+                sp[r + du:r + du + H, r + dv:r + dv + W] & (np.abs(zz - z) < depth_range))
+            wz = w * zz
+            m["1"] += w
+            m["u"] += du * w
+            m["v"] += dv * w
+            m["uu"] += du * du * w
+            m["uv"] += du * dv * w
+            m["vv"] += dv * dv * w
+            m["z"] += wz
+            m["uz"] += du * wz
+            m["vz"] += dv * wz
+    # the plane's value at the pixel by Cramer's rule on the symmetric 3 x 3 system
+    total, mu, mv, muu, muv, mvv = m["1"], m["u"], m["v"], m["uu"], m["uv"], m["vv"]
+    minor = muu * mvv - muv * muv
+    det = total * minor - mu * (mu * mvv - muv * mv) + mv * (mu * muv - muu * mv)
+    num = (m["z"] * minor - mu * (m["uz"] * mvv - muv * m["vz"])
+           + mv * (m["uz"] * muv - muu * m["vz"]))
+    mean = m["z"] / np.maximum(total, 1e-300)
+    # a plane needs neighbours that span it: the system well away from singular
+    spans = det > 1e-3 * np.maximum(total, 1e-300) ** 3
+    plane = num / np.where(spans, det, 1.0)
+    smoothed = np.where(seen & (total > 0), np.where(spans, plane, mean), z)
+    return DepthImage(z=smoothed, seen=seen, inside=image.inside, lo=image.lo, pitch=image.pitch)
 
 
 @dataclass(frozen=True)

@@ -140,6 +140,47 @@ def scene_surface_options(seg) -> dict:
     return {"occluders": seg.occluders, "support_plane": seg.plane}
 
 
+def network_options(models=(), symmetric: bool = False, methods=NETWORK_METHODS) -> dict:
+    """The per-method keywords of :func:`visuotactile.completion.complete` that the
+    experiments' ``--model METHOD=MODEL.pt`` and ``--symmetric`` ask for.
+
+    Parameters
+    ----------
+    models : sequence of str
+        ``METHOD=MODEL.pt`` items, METHOD a network method and MODEL.pt an existing file.
+    symmetric : bool
+        Average every network method of ``methods`` over the grid's 8 mirror images.
+    methods : sequence of str
+        The methods of the run (``symmetric`` applies to its network methods only).
+
+    Returns
+    -------
+    dict
+        Method -> keywords (``model``, ``symmetric``); methods without any are absent.
+
+    Examples
+    --------
+    >>> network_options(symmetric=True, methods=["cnn", "convex-hull"])
+    {'cnn': {'symmetric': True}}
+    >>> network_options(["cnn"])
+    Traceback (most recent call last):
+    ...
+    visuotactile.errors.InputError: --model takes METHOD=MODEL.pt with METHOD cnn or depth-cnn and an existing file; got 'cnn'
+    """
+    options: dict = {}
+    for item in models or ():
+        method, sep, path = str(item).partition("=")
+        if not sep or method not in NETWORK_METHODS or not Path(path).is_file():
+            raise InputError(f"--model takes METHOD=MODEL.pt with METHOD "
+                             f"{' or '.join(NETWORK_METHODS)} and an existing file; got {item!r}")
+        options.setdefault(method, {})["model"] = path
+    if symmetric:
+        for method in methods:
+            if method in NETWORK_METHODS:
+                options.setdefault(method, {})["symmetric"] = True
+    return options
+
+
 def table_options(method: str, plane) -> dict:
     """The keywords of :func:`visuotactile.completion.complete` that bound a network
     method's surface by the table the object stands on (nothing of it inside the table);

@@ -14,19 +14,35 @@ pixels; 0.604 with no silhouette at all), while on clean views the silhouette is
 The noise level is measured in normalised image coordinates ``(x/z, y/z)`` with scipy's k-d
 tree, so no intrinsics are needed and a cloud with lateral noise (its points off the pixel
 grid) is measured as well as an organised one.
+
+On request (``carved_surface(..., depth_smoothing="auto")``) the noisy view's depth is
+also smoothed along its surfaces before it bounds the field (:func:`depth_smoothing`,
+:func:`visuotactile.completion.carving.smooth_depth`): the carved surface passes through
+the observed depth, so a Kinect's 2 to 4 mm of noise makes the visible side of the mesh
+as rough.  On the 12 held-out YCB meshes under Kinect noise this raises the mesh Jaccard
+at 80^3 of both networks by 0.005 to 0.006 (on 64 of 66 views) and their mean Hausdorff
+distance by 0.02 to 0.04 mm (docs/results/completion/live_grade.md).
 """
 from __future__ import annotations
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-__all__ = ["depth_noise", "silhouette_margin", "NOISE_FLOOR", "NOISY_MARGIN"]
+__all__ = ["depth_noise", "silhouette_margin", "depth_smoothing", "NOISE_FLOOR", "NOISY_MARGIN",
+           "NOISY_SMOOTHING", "SMOOTHING_RANGE"]
 
-#: a cloud whose measured depth noise is below this (metres) is a clean camera's (clean
-#: renders of the held-out YCB meshes measure at most 0.7 mm, Kinect renders at least 2.4)
-NOISE_FLOOR = 0.001
+#: a cloud whose measured depth noise is below this (metres) is a clean camera's: clean
+#: renders of the held-out YCB meshes measure at most 0.7 mm, those of the training meshes
+#: at most 1.2 mm (a clamp's and a Lego brick's depth edges), Kinect renders at least 2.4 mm
+NOISE_FLOOR = 0.0015
 #: pixels by which a noisy camera's silhouette is widened before it carves
 NOISY_MARGIN = 2.0
+#: spatial sigma, pixels, of the depth smoothing of a noisy camera's view
+#: (:func:`visuotactile.completion.carving.smooth_depth`)
+NOISY_SMOOTHING = 2.0
+#: ... which averages the neighbours within this many noise sigmas in depth (4 sigma: about
+#: 1 cm for a Kinect at 1 m; farther than that is an edge in depth, not noise)
+SMOOTHING_RANGE = 4.0
 #: points the noise is measured on at most (a patch of the cloud, at its full density)
 _PATCH = 20000
 
@@ -93,3 +109,27 @@ def silhouette_margin(points) -> float:
     """Pixels the carved surface widens a cloud's silhouette by: :data:`NOISY_MARGIN` for a
     noisy camera's cloud (depth noise above :data:`NOISE_FLOOR`), else 0."""
     return NOISY_MARGIN if depth_noise(points) >= NOISE_FLOOR else 0.0
+
+
+def depth_smoothing(points, noise: float | None = None) -> tuple:
+    """How the carved surface smooths a cloud's depth: ``(sigma_pixels, range_metres)``.
+
+    :data:`NOISY_SMOOTHING` pixels and :data:`SMOOTHING_RANGE` times the measured noise for a
+    noisy camera's cloud (depth noise above :data:`NOISE_FLOOR`), ``(0.0, 0.0)`` (none) for
+    a clean one.
+
+    Parameters
+    ----------
+    points : (N, 3) float
+        Camera frame, the camera at the origin.
+    noise : float, optional
+        The cloud's :func:`depth_noise`, if already measured.
+
+    Returns
+    -------
+    tuple of float
+    """
+    sigma = depth_noise(points) if noise is None else float(noise)
+    if sigma < NOISE_FLOOR:
+        return 0.0, 0.0
+    return NOISY_SMOOTHING, SMOOTHING_RANGE * sigma

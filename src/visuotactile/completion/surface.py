@@ -39,8 +39,10 @@ from skimage import measure
 from ..errors import InputError
 from ..grid import VoxelGrid
 from .base import Stopwatch
-from .carving import depth_image, observation_bounds, occluder_depth, support_bounds, touch_bounds
-from .noise import silhouette_margin as noisy_margin
+from .carving import (depth_image, observation_bounds, occluder_depth, smooth_depth,
+                      support_bounds, touch_bounds)
+from .noise import NOISE_FLOOR, NOISY_MARGIN, SMOOTHING_RANGE, depth_noise
+from .noise import depth_smoothing as noisy_smoothing
 
 __all__ = ["SURFACES", "register_surface", "check_probabilities", "extract_surface", "marching_cubes", "sample_implicit", "upsample_linear",
            "erode_thick", "umbrella_operator", "marching_cubes_surface",
@@ -304,7 +306,7 @@ def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
                    slab: float = 0.5, touch_radius: float = 0.5, silhouette: bool = True,
                    min_component: float = 0.1, smooth_iterations: int = 5,
                    occluders=None, support_plane=None, silhouette_margin="auto",
-                   stopwatch=None) -> trimesh.Trimesh:
+                   depth_smoothing=0.0, stopwatch=None) -> trimesh.Trimesh:
     """Our extractor: the network's field, bounded by the depth view and the touches.
 
     Parameters
@@ -349,6 +351,15 @@ def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
         Pixels by which the silhouette is widened before it carves. ``"auto"``: 0 for a
         clean camera's cloud, :data:`.noise.NOISY_MARGIN` for a noisy one (whose outline
         pixels go missing; :func:`.noise.silhouette_margin`).
+    depth_smoothing : float or "auto"
+        Pixels (a Gaussian's sigma) over which the observed depth is smoothed along its
+        surfaces before it bounds the field (:func:`.carving.smooth_depth`, neighbours
+        within :data:`.noise.SMOOTHING_RANGE` noise sigmas in depth). ``"auto"``: none for
+        a clean camera's cloud, :data:`.noise.NOISY_SMOOTHING` for a noisy one
+        (:func:`.noise.depth_smoothing`); 0 (the default): none.  On Kinect views of the
+        held-out YCB meshes ``"auto"`` raises the mesh Jaccard at 80^3 by 0.005 on nearly
+        every view and the mean Hausdorff distance by 0.02 to 0.04 mm
+        (docs/results/completion/live_grade.md): a trade, so it is not the default.
     stopwatch : Stopwatch, optional
         Receives the time of each stage.
 
@@ -396,12 +407,22 @@ def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
         width = h
         if depth is not None and len(depth):
             image = depth_image(depth)
-            margin = silhouette_margin
-            if isinstance(margin, str):
-                if margin != "auto":
-                    raise InputError(f"silhouette_margin must be a number of pixels or 'auto'; "
-                                     f"got {margin!r}")
-                margin = noisy_margin(depth)
+            margin, smoothing = silhouette_margin, depth_smoothing
+            for name, value in (("silhouette_margin", margin), ("depth_smoothing", smoothing)):
+                if (value != "auto" if isinstance(value, str) else not float(value) >= 0):
+                    raise InputError(f"{name} must be a number of pixels >= 0 or 'auto'; "
+                                     f"got {value!r}")
+            # the cloud's noise is measured once, and only if an option needs it
+            noise = (depth_noise(depth) if "auto" in (margin, smoothing) or float(smoothing) > 0
+                     else 0.0)
+            if margin == "auto":
+                margin = NOISY_MARGIN if noise >= NOISE_FLOOR else 0.0
+            if smoothing == "auto":
+                sigma, depth_range = noisy_smoothing(depth, noise)
+            else:
+                sigma, depth_range = float(smoothing), SMOOTHING_RANGE * max(noise, NOISE_FLOOR)
+            if sigma > 0:
+                image = smooth_depth(image, sigma, depth_range)
             hidden = None
             if occluders is not None and len(np.asarray(occluders).reshape(-1, 3)):
                 hidden = occluder_depth(occluders, image,

@@ -532,6 +532,7 @@ def touch_policy_table(result: dict) -> str:
 def run_cli(args) -> int:
     """``visuotactile evaluate``."""
     from ..completion import parse_methods
+    from ..completion.command import network_options
     from ..models.checkpoint import model_split_lookup
     from ..objects.folder import load_mesh_folder
     from ..resume import CaseLog, load_done
@@ -552,13 +553,8 @@ def run_cli(args) -> int:
                          "hand or live (or --touch hand)")
     # the contact error is checked with the other sensing values, before any view
     contact_error = float(getattr(args, "contact_error", 0.003))
-    method_options = {}
-    for item in getattr(args, "model", None) or []:
-        method, sep, path = str(item).partition("=")
-        if not sep or method not in ("cnn", "depth-cnn") or not Path(path).is_file():
-            raise InputError(f"--model takes METHOD=MODEL.pt with METHOD cnn or depth-cnn and "
-                             f"an existing file; got {item!r}")
-        method_options[method] = {"model": path}
+    symmetric = bool(getattr(args, "symmetric", False))
+    method_options = network_options(getattr(args, "model", None) or [], symmetric, methods)
     objects = load_mesh_folder(args.meshes, skip_invalid=True)
     lookup = model_split_lookup()
     split = getattr(args, "split", "all") or "all"
@@ -576,8 +572,11 @@ def run_cli(args) -> int:
               "touch": touch, "meshes": str(args.meshes)}
     if split != "all":
         config["split"] = split
-    if method_options:
-        config["models"] = {m: o["model"] for m, o in method_options.items()}
+    models = {m: o["model"] for m, o in method_options.items() if "model" in o}
+    if models:
+        config["models"] = models
+    if symmetric:
+        config["symmetric"] = True
     if touch == "hand":
         config.update(moves=moves, contact_error=contact_error)
     if policies:
@@ -599,7 +598,7 @@ def run_cli(args) -> int:
                          "paper's filter (>= 100 depth voxels, >= 80 % inside the truth); "
                          "nothing was written")
     result["config"]["meshes"] = str(args.meshes)
-    result["config"].update({k: v for k, v in config.items() if k in ("split", "models")})
+    result["config"].update({k: v for k, v in config.items() if k in ("split", "models", "symmetric")})
     result["config"]["wall_s"] = time.perf_counter() - t0
     from ..provenance import provenance
     result["provenance"] = provenance(getattr(args, "command_line", None), methods,

@@ -420,7 +420,8 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
                     contact_error: float = 0.003, engine: str = "local",
                     workers: Optional[int] = None, address: Optional[str] = None,
                     n_lifts: int = N_LIFTS, ranking=None, setup: str = "tabletop",
-                    touch_policy: Optional[str] = None) -> dict:
+                    touch_policy: Optional[str] = None,
+                    method_options: Optional[dict] = None) -> dict:
     """Plan on every method's completion of simulated views and execute on the truth.
 
     Parameters
@@ -520,6 +521,7 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
                   methods=methods, n_execute=n_execute, n_directions=n_directions,
                   lift=lift, cache_dir=cache_dir, n_lifts=n_lifts, ranking=ranking,
                   setup=setup, touch_policy=touch_policy,
+                  method_options=method_options or {},
                   split=split_lookup.get(name, "unseen_mesh"),
                   done={k: c for k, c in done.items() if k[0] == name},
                   # here, the resume file is saved after every view; elsewhere per object
@@ -548,12 +550,27 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
         config.update(moves=moves, contact_error=contact_error)
         if touch_policy is not None:
             config.update(touch_policy=touch_policy)
+    config.update(_options_config(method_options))
     baseline = BASELINE if BASELINE in methods else methods[0]
     from .failures import failure_counts
     return {"config": config, "methods": summarize_grasps(cases, methods),
             "lifts_per_object": lifts_per_object(cases, methods),
             "paired": paired_lifts(cases, methods, baseline),
             "failures": failure_counts(cases, methods), "cases": cases}
+
+
+def _options_config(method_options) -> dict:
+    """What a run's network options add to its configuration: ``models`` (method -> the
+    weights' path) and ``symmetric``, each only where it was asked for, so that runs
+    without them stay resumable."""
+    options = method_options or {}
+    out = {}
+    models = {m: o["model"] for m, o in options.items() if "model" in o}
+    if models:
+        out["models"] = models
+    if any(o.get("symmetric") for o in options.values()):
+        out["symmetric"] = True
+    return out
 
 
 def _object_task(task: dict) -> list:
@@ -643,7 +660,7 @@ def tabletop_views(name, mesh, n_views: int, seed=0, sensing=None, scene=None,
 
 def _grasp_object(oi, name, mesh, views, seed, sensing, methods, n_execute, n_directions,
                   lift, cache_dir, split, done, on_view=None, n_lifts=1, ranking=None,
-                  setup: str = "tabletop", touch_policy=None) -> list:
+                  setup: str = "tabletop", touch_policy=None, method_options=None) -> list:
     """The cases of every view and method of one object (a task of :func:`evaluate_grasps`,
     whose arguments these are); ``on_view`` is called with them after each view."""
     from ..completion import complete
@@ -696,7 +713,8 @@ def _grasp_object(oi, name, mesh, views, seed, sensing, methods, n_execute, n_di
             else:
                 # the networks know the table, as 'grasp plan --table auto' tells them: nothing
                 # of the object lies inside it
-                options = table_options(method, table)
+                options = {**(method_options or {}).get(method, {}),
+                           **table_options(method, table)}
                 t0 = time.perf_counter()
                 c = complete(obs.depth, touches, method=method, **options)
                 elapsed = time.perf_counter() - t0
@@ -795,6 +813,10 @@ def run_cli(args) -> int:
         raise InputError(f"--setup must be one of {', '.join(SETUPS)}; got {setup!r}")
     # the lift test changed with the set-ups (masses, friction draws): no older run resumes
     config.update(setup=setup)
+    from ..completion.command import network_options
+    method_options = network_options(getattr(args, "model", None) or [],
+                                     bool(getattr(args, "symmetric", False)), completions)
+    config.update(_options_config(method_options))
     # resume: cases of an interrupted run with the same configuration are reused
     done = load_done(out, config)
     save = CaseLog(out, config)
@@ -805,7 +827,8 @@ def run_cli(args) -> int:
                              split_lookup=model_split_lookup(), done=done, on_case=save,
                              protocol=protocol, moves=moves, engine=engine,
                              workers=workers, address=address, n_lifts=n_lifts,
-                             ranking=ranking, setup=setup, touch_policy=touch_policy)
+                             ranking=ranking, setup=setup, touch_policy=touch_policy,
+                             method_options=method_options)
     if not result["cases"]:
         save.finish()
         raise InputError(f"no view of the {len(objects)} meshes in {args.meshes} passed the "
@@ -813,7 +836,8 @@ def run_cli(args) -> int:
     result["config"]["meshes"] = str(args.meshes)
     result["config"]["wall_s"] = time.perf_counter() - t0
     from ..provenance import provenance, stamp
-    result["provenance"] = provenance(getattr(args, "command_line", None), methods)
+    result["provenance"] = provenance(getattr(args, "command_line", None), methods,
+                                      result["config"].get("models"))
     write_json_atomic(out, result)
     md = grasp_markdown(result["methods"], f"grasping (Tables III, IV, V), {protocol} protocol, "
                         f"{setup} set-up", result["lifts_per_object"], result["paired"])
