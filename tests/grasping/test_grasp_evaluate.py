@@ -237,7 +237,7 @@ def test_cli_plans_on_given_weights_mirror_averaged(tmp_path, capsys):
     weights = tmp_path / "my_cnn.pt"
     shutil.copy(shipped_weights("cnn"), weights)
     base = ["grasp", "evaluate", "--meshes", str(meshes), "--views", "1", "--methods",
-            "cnn,convex-hull", "--directions", "2", "--grasps", "1", "--no-lift", "--setup",
+            "cnn,convex-hull", "--directions", "1", "--grasps", "1", "--no-lift", "--setup",
             "floating"]
     plain, mirrored = tmp_path / "plain.json", tmp_path / "mirrored.json"
     assert main(base + ["--out", str(plain)]) == 0
