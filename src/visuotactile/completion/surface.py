@@ -300,6 +300,19 @@ def marching_cubes_surface(probabilities, grid: VoxelGrid, depth=None, tactile=N
     return marching_cubes(probabilities, grid.origin + grid.voxel_size / 2.0, grid.voxel_size, level)
 
 
+def _pixels_or_auto(name: str, value):
+    """``value`` as a number of pixels >= 0, or ``"auto"``; else :class:`InputError`."""
+    if isinstance(value, str) and value == "auto":
+        return value
+    try:
+        pixels = float(value)
+    except (TypeError, ValueError):
+        pixels = float("nan")
+    if isinstance(value, str) or not pixels >= 0:
+        raise InputError(f"{name} must be a number of pixels >= 0 or 'auto'; got {value!r}")
+    return pixels
+
+
 @register_surface("carved")
 def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
                    level: float = 0.5, upsample: int = 2, order: int = 1, erode: float = 0.5,
@@ -407,13 +420,10 @@ def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
         width = h
         if depth is not None and len(depth):
             image = depth_image(depth)
-            margin, smoothing = silhouette_margin, depth_smoothing
-            for name, value in (("silhouette_margin", margin), ("depth_smoothing", smoothing)):
-                if (value != "auto" if isinstance(value, str) else not float(value) >= 0):
-                    raise InputError(f"{name} must be a number of pixels >= 0 or 'auto'; "
-                                     f"got {value!r}")
+            margin = _pixels_or_auto("silhouette_margin", silhouette_margin)
+            smoothing = _pixels_or_auto("depth_smoothing", depth_smoothing)
             # the cloud's noise is measured once, and only if an option needs it
-            noise = (depth_noise(depth) if "auto" in (margin, smoothing) or float(smoothing) > 0
+            noise = (depth_noise(depth) if "auto" in (margin, smoothing) or smoothing > 0
                      else 0.0)
             if margin == "auto":
                 margin = NOISY_MARGIN if noise >= NOISE_FLOOR else 0.0

@@ -472,6 +472,10 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
         :func:`visuotactile.completion.active_touch.explore_view`, which then makes the
         moves for the methods that take touches and give probabilities (``cnn``); the
         others keep the random moves.  Each case records its ``touch_policy``.
+    method_options : dict, optional
+        Method name -> keywords of :func:`visuotactile.completion.complete` for it (the
+        weights, ``symmetric``; :func:`visuotactile.completion.command.network_options`),
+        recorded in the result's config.
 
     Returns
     -------
