@@ -181,6 +181,26 @@ def network_options(models=(), symmetric: bool = False, methods=NETWORK_METHODS)
     return options
 
 
+def network_config(method_options) -> dict:
+    """What a run's network options add to its configuration: ``models`` (method -> the
+    weights' path) and ``symmetric``, each only where it was asked for, so that runs
+    without them stay resumable (:mod:`visuotactile.resume` compares configurations).
+
+    >>> network_config({"cnn": {"model": "cnn.pt", "symmetric": True}, "depth-cnn": {}})
+    {'models': {'cnn': 'cnn.pt'}, 'symmetric': True}
+    >>> network_config(None)
+    {}
+    """
+    options = method_options or {}
+    out = {}
+    models = {m: o["model"] for m, o in options.items() if "model" in o}
+    if models:
+        out["models"] = models
+    if any(o.get("symmetric") for o in options.values()):
+        out["symmetric"] = True
+    return out
+
+
 def table_options(method: str, plane) -> dict:
     """The keywords of :func:`visuotactile.completion.complete` that bound a network
     method's surface by the table the object stands on (nothing of it inside the table);

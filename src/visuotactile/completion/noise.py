@@ -105,18 +105,24 @@ def depth_noise(points) -> float:
     return float(1.37 * np.sqrt(np.mean(d ** 2)))
 
 
-def silhouette_margin(points) -> float:
+def _noise(points, noise) -> float:
+    return depth_noise(points) if noise is None else float(noise)
+
+
+def silhouette_margin(points, noise: float | None = None) -> float:
     """Pixels the carved surface widens a cloud's silhouette by: :data:`NOISY_MARGIN` for a
-    noisy camera's cloud (depth noise above :data:`NOISE_FLOOR`), else 0."""
-    return NOISY_MARGIN if depth_noise(points) >= NOISE_FLOOR else 0.0
+    noisy camera's cloud (depth noise above :data:`NOISE_FLOOR`), else 0; ``noise`` is the
+    cloud's :func:`depth_noise`, if already measured."""
+    return NOISY_MARGIN if _noise(points, noise) >= NOISE_FLOOR else 0.0
 
 
-def depth_smoothing(points, noise: float | None = None) -> tuple:
+def depth_smoothing(points, noise: float | None = None, pixels="auto") -> tuple:
     """How the carved surface smooths a cloud's depth: ``(sigma_pixels, range_metres)``.
 
-    :data:`NOISY_SMOOTHING` pixels and :data:`SMOOTHING_RANGE` times the measured noise for a
-    noisy camera's cloud (depth noise above :data:`NOISE_FLOOR`), ``(0.0, 0.0)`` (none) for
-    a clean one.
+    With ``pixels="auto"``: :data:`NOISY_SMOOTHING` pixels and :data:`SMOOTHING_RANGE` times
+    the measured noise for a noisy camera's cloud (depth noise above :data:`NOISE_FLOOR`),
+    ``(0.0, 0.0)`` (none) for a clean one.  With a number of pixels: that sigma, and
+    :data:`SMOOTHING_RANGE` times the noise (at least :data:`NOISE_FLOOR`); 0 is none.
 
     Parameters
     ----------
@@ -124,12 +130,17 @@ def depth_smoothing(points, noise: float | None = None) -> tuple:
         Camera frame, the camera at the origin.
     noise : float, optional
         The cloud's :func:`depth_noise`, if already measured.
+    pixels : float or "auto"
 
     Returns
     -------
     tuple of float
     """
-    sigma = depth_noise(points) if noise is None else float(noise)
+    if pixels != "auto":
+        if not float(pixels) > 0:
+            return 0.0, 0.0
+        return float(pixels), SMOOTHING_RANGE * max(_noise(points, noise), NOISE_FLOOR)
+    sigma = _noise(points, noise)
     if sigma < NOISE_FLOOR:
         return 0.0, 0.0
     return NOISY_SMOOTHING, SMOOTHING_RANGE * sigma

@@ -41,7 +41,7 @@ from ..grid import VoxelGrid
 from .base import Stopwatch
 from .carving import (depth_image, observation_bounds, occluder_depth, smooth_depth,
                       support_bounds, touch_bounds)
-from .noise import NOISE_FLOOR, NOISY_MARGIN, SMOOTHING_RANGE, depth_noise
+from .noise import depth_noise, silhouette_margin as noisy_margin
 from .noise import depth_smoothing as noisy_smoothing
 
 __all__ = ["SURFACES", "register_surface", "check_probabilities", "extract_surface", "marching_cubes", "sample_implicit", "upsample_linear",
@@ -426,11 +426,8 @@ def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
             noise = (depth_noise(depth) if "auto" in (margin, smoothing) or smoothing > 0
                      else 0.0)
             if margin == "auto":
-                margin = NOISY_MARGIN if noise >= NOISE_FLOOR else 0.0
-            if smoothing == "auto":
-                sigma, depth_range = noisy_smoothing(depth, noise)
-            else:
-                sigma, depth_range = float(smoothing), SMOOTHING_RANGE * max(noise, NOISE_FLOOR)
+                margin = noisy_margin(depth, noise)
+            sigma, depth_range = noisy_smoothing(depth, noise, smoothing)
             if sigma > 0:
                 image = smooth_depth(image, sigma, depth_range)
             hidden = None

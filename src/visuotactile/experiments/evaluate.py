@@ -532,7 +532,7 @@ def touch_policy_table(result: dict) -> str:
 def run_cli(args) -> int:
     """``visuotactile evaluate``."""
     from ..completion import parse_methods
-    from ..completion.command import network_options
+    from ..completion.command import network_config, network_options
     from ..models.checkpoint import model_split_lookup
     from ..objects.folder import load_mesh_folder
     from ..resume import CaseLog, load_done
@@ -553,8 +553,8 @@ def run_cli(args) -> int:
                          "hand or live (or --touch hand)")
     # the contact error is checked with the other sensing values, before any view
     contact_error = float(getattr(args, "contact_error", 0.003))
-    symmetric = bool(getattr(args, "symmetric", False))
-    method_options = network_options(getattr(args, "model", None) or [], symmetric, methods)
+    method_options = network_options(getattr(args, "model", None) or [],
+                                     bool(getattr(args, "symmetric", False)), methods)
     objects = load_mesh_folder(args.meshes, skip_invalid=True)
     lookup = model_split_lookup()
     split = getattr(args, "split", "all") or "all"
@@ -572,11 +572,7 @@ def run_cli(args) -> int:
               "touch": touch, "meshes": str(args.meshes)}
     if split != "all":
         config["split"] = split
-    models = {m: o["model"] for m, o in method_options.items() if "model" in o}
-    if models:
-        config["models"] = models
-    if symmetric:
-        config["symmetric"] = True
+    config.update(network_config(method_options))
     if touch == "hand":
         config.update(moves=moves, contact_error=contact_error)
     if policies:

@@ -554,27 +554,14 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
         config.update(moves=moves, contact_error=contact_error)
         if touch_policy is not None:
             config.update(touch_policy=touch_policy)
-    config.update(_options_config(method_options))
+    from ..completion.command import network_config
+    config.update(network_config(method_options))
     baseline = BASELINE if BASELINE in methods else methods[0]
     from .failures import failure_counts
     return {"config": config, "methods": summarize_grasps(cases, methods),
             "lifts_per_object": lifts_per_object(cases, methods),
             "paired": paired_lifts(cases, methods, baseline),
             "failures": failure_counts(cases, methods), "cases": cases}
-
-
-def _options_config(method_options) -> dict:
-    """What a run's network options add to its configuration: ``models`` (method -> the
-    weights' path) and ``symmetric``, each only where it was asked for, so that runs
-    without them stay resumable."""
-    options = method_options or {}
-    out = {}
-    models = {m: o["model"] for m, o in options.items() if "model" in o}
-    if models:
-        out["models"] = models
-    if any(o.get("symmetric") for o in options.values()):
-        out["symmetric"] = True
-    return out
 
 
 def _object_task(task: dict) -> list:
@@ -817,10 +804,10 @@ def run_cli(args) -> int:
         raise InputError(f"--setup must be one of {', '.join(SETUPS)}; got {setup!r}")
     # the lift test changed with the set-ups (masses, friction draws): no older run resumes
     config.update(setup=setup)
-    from ..completion.command import network_options
+    from ..completion.command import network_config, network_options
     method_options = network_options(getattr(args, "model", None) or [],
                                      bool(getattr(args, "symmetric", False)), completions)
-    config.update(_options_config(method_options))
+    config.update(network_config(method_options))
     # resume: cases of an interrupted run with the same configuration are reused
     done = load_done(out, config)
     save = CaseLog(out, config)
