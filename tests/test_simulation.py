@@ -68,6 +68,23 @@ def test_the_first_k_moves_are_a_view_simulated_with_k_moves():
     assert len(with_moves(six, 0).observation.tactile) == 0
 
 
+def test_hand_views_record_what_each_move_swept_in_the_camera_frame():
+    from visuotactile.sensing.free_space import free_space_distance
+
+    scene = ObjectScene("crate", OBJECTS["crate"])
+    view = simulate_view(scene, (0.3, -0.2, 0.5), HAND, touch_seed=11)
+    obs = view.observation
+    assert len(obs.sweeps) == 6 and len(obs.free_space()) == 6
+    # the contacts (no localisation error here) lie on the swept volume's surface, and the
+    # truth is never inside it
+    assert np.abs(free_space_distance(obs.free_space(), obs.tactile)).max() < 1e-3
+    inside = trimesh.sample.volume_mesh(view.truth_mesh, 5000)
+    assert free_space_distance(obs.free_space(), inside).min() > -3e-4
+    assert [len(with_moves(view, k).observation.sweeps) for k in (0, 2, 6)] == [0, 2, 6]
+    probes = simulate_view(scene, (0.3, -0.2, 0.5), SensingConfig(), touch_seed=11)
+    assert probes.observation.sweeps == ()
+
+
 def test_distance_range_and_mixed_models_are_drawn_per_view():
     scene = ObjectScene("ball", OBJECTS["ball"])
     s = SensingConfig(noise="mixed", touch_model="mixed", distance=(0.5, 1.5), moves=(1, 3))

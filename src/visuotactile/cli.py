@@ -79,6 +79,9 @@ def _add_dataset(sub) -> None:
     src.add_argument("--procedural", type=int, metavar="N", help="N procedural household-like objects")
     b.add_argument("--shapes-variant", choices=["continuous", "hypotheses"], default="continuous",
                    help="with --shapes: random sizes, or the paper's few geometry hypotheses")
+    b.add_argument("--categories", metavar="A,B,...", default=None,
+                   help="with --procedural: draw only these categories (box, can, ball, cone, "
+                        "torus, superquadric, bottle, cup, mug, bowl, vase; default all)")
     b.add_argument("--out", required=True, help="output FILE.h5")
     b.add_argument("--views-per-mesh", type=int, default=None,
                    help="views sampled per mesh from the paper's 726 orientations (default: all 726)")
@@ -215,6 +218,10 @@ def _add_complete(sub) -> None:
                    help="with --depth-image: metres per stored unit (default: 0.001 for "
                         "integer images, 1 for float ones)")
     p.add_argument("--tactile", default=None, help="tactile CLOUD")
+    p.add_argument("--sweeps", default=None, metavar="SWEEPS.json",
+                   help="what the guarded moves that made the touches swept (camera frame; a "
+                        "JSON list of {start_pose, stop_pose, spread_rad, closed_joints}): cnn's "
+                        "surface is carved where the hand went before it touched")
     p.add_argument("--method", default="cnn",
                    help="cnn (the paper's), depth-cnn, partial, convex-hull or gpis (default cnn)")
     p.add_argument("--model", action="append", default=None, metavar="MODEL.pt",
@@ -292,6 +299,9 @@ def _add_scoring(sub) -> None:
                         "random,uncertainty (hand or live protocol)")
     p.add_argument("--contact-error", type=float, default=0.003, metavar="METRES",
                    help="the hand's contact-localisation error, per axis (default 0.003)")
+    p.add_argument("--free-space", action="store_true",
+                   help="hand touches: carve cnn's surface where each guarded move's hand "
+                        "swept before it touched (a robot knows its hand's path)")
     p.add_argument("--model", action="append", default=[], metavar="METHOD=MODEL.pt",
                    help="complete a network method with these weights instead of the shipped "
                         "ones, e.g. cnn=runs/cnn.pt (repeatable)")

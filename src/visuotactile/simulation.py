@@ -187,7 +187,8 @@ def with_moves(view: SimulatedView, k: int) -> SimulatedView:
     keep = view.touch_moves < int(k)
     obs = view.observation
     sub = Observation(depth=obs.depth, tactile=obs.tactile[keep],
-                      object_to_camera=obs.object_to_camera, meta={**obs.meta, "moves": int(k)})
+                      object_to_camera=obs.object_to_camera, meta={**obs.meta, "moves": int(k)},
+                      sweeps=obs.sweeps[:int(k)])
     return replace(view, observation=sub, touch_moves=view.touch_moves[keep])
 
 
@@ -241,7 +242,7 @@ def _algorithm1(ctx: TouchContext):
     from .sensing.touch import algorithm1
 
     points = algorithm1(ctx.truth, ctx.grid, n=ctx.sensing.touches, seed=ctx.seed)
-    return points, np.arange(len(points), dtype=np.int64)
+    return points, np.arange(len(points), dtype=np.int64), ()
 
 
 def _hand(ctx: TouchContext):
@@ -255,16 +256,20 @@ def _hand(ctx: TouchContext):
     # table, which is brought into that frame too).
     camera_in_object = -R.T @ t
     table = None if ctx.table is None else plane_in_frame(ctx.table, ctx.pose)
-    points, moves = guarded_moves(ctx.scene.mesh, camera_in_object, n_moves=n, seed=rng,
-                                  collider=ctx.scene.collider, table=table)
+    points, moves, sweeps = guarded_moves(ctx.scene.mesh, camera_in_object, n_moves=n, seed=rng,
+                                          collider=ctx.scene.collider, table=table,
+                                          return_sweeps=True)
     points = points @ R.T + t
     if ctx.sensing.contact_error > 0 and len(points):
         points = points + rng.normal(0.0, ctx.sensing.contact_error, size=points.shape)
-    return points, moves
+    # the hand's own poses carry no contact-localisation error: a robot knows its joints
+    sweeps = tuple(None if s is None else s.transformed(ctx.pose) for s in sweeps)
+    return points, moves, sweeps
 
 
-#: touch model name -> function of a :class:`TouchContext` giving ``(points, moves)``;
-#: ``"mixed"`` is resolved per view by :func:`simulate_view`
+#: touch model name -> function of a :class:`TouchContext` giving ``(points, moves, sweeps)``
+#: (sweeps: what each guarded move swept, camera frame; empty for probes); ``"mixed"`` is
+#: resolved per view by :func:`simulate_view`
 TOUCH_MODELS: dict[str, Optional[Callable]] = {"algorithm1": _algorithm1, "hand": _hand,
                                                "mixed": None}
 
@@ -373,14 +378,15 @@ def simulate_view(scene: ObjectScene, rpy, sensing: SensingConfig = SensingConfi
     if (occ & truth).sum() < min_inside_fraction * occ.sum():
         return None
     ctx = TouchContext(scene, pose, grid, truth, sensing, touch_seed, n_moves, table)
-    points, moves = TOUCH_MODELS[touch_name](ctx)
+    points, moves, sweeps = TOUCH_MODELS[touch_name](ctx)
     clock.lap("touch")
     obs = Observation(depth=depth, tactile=np.asarray(points, dtype=np.float64).reshape(-1, 3),
                       object_to_camera=pose,
                       meta={"mesh": scene.name, "view": int(view),
                             "rpy": np.asarray(rpy, dtype=float).tolist(),
                             "distance": distance, "noise": noise_name, "touch": touch_name,
-                            "table": table is not None})
+                            "table": table is not None},
+                      sweeps=sweeps)
     return SimulatedView(scene.name, int(view), obs, grid, truth, posed, occ,
                          np.asarray(moves, dtype=np.int64), touch_name, noise_name, table)
 

@@ -101,3 +101,44 @@ def test_camera_pose_returns_the_mesh_in_the_input_frame(sphere_view):
     np.testing.assert_allclose(in_world.mesh.vertices, to_world(in_cam.mesh.vertices), atol=1e-9)
     with pytest.raises(InputError, match="4x4"):
         complete(sphere_view.depth, method="partial", camera_pose=np.eye(3))
+
+
+def test_the_hands_sweeps_carve_the_touch_network_in_any_frame(sphere_view, tmp_path, capsys):
+    import json
+
+    from visuotactile.cli import main
+    from visuotactile.sensing.free_space import free_space_distance
+    from visuotactile.sensing.guarded_touch import guarded_moves
+
+    v = sphere_view
+    touches, _, sweeps = guarded_moves(v.mesh, n_moves=6, seed=4, return_sweeps=True)
+    plain = complete(v.depth, touches, method="cnn")
+    carved = complete(v.depth, touches, method="cnn", sweeps=sweeps)
+    assert not np.array_equal(plain.mesh.vertices, carved.mesh.vertices)
+    h = v.grid.voxel_size / 2
+    assert free_space_distance(sweeps, carved.mesh.vertices).min() > -h
+    # in a world frame, the sweeps move with the clouds
+    pose = trimesh.transformations.euler_matrix(0.3, -1.1, 2.0)
+    pose[:3, 3] = [0.4, -0.2, 1.5]
+    to_world = lambda p: p @ pose[:3, :3].T + pose[:3, 3]  # noqa: E731
+    in_world = complete(to_world(v.depth), to_world(touches), method="cnn", camera_pose=pose,
+                        sweeps=[s.transformed(pose) for s in sweeps])
+    np.testing.assert_allclose(in_world.mesh.vertices, to_world(carved.mesh.vertices), atol=1e-6)
+    # a method that does not use them says so; a wrong object is refused
+    other = complete(v.depth, touches, method="depth-cnn", sweeps=sweeps)
+    assert any("sweeps" in w for w in other.warnings)
+    with pytest.raises(InputError, match="HandSweep"):
+        complete(v.depth, touches, method="cnn", sweeps=[np.eye(4)])
+    # the command line reads them from JSON, and says what is wrong with a bad file
+    depth, tact, sw = tmp_path / "d.npy", tmp_path / "t.npy", tmp_path / "sweeps.json"
+    np.save(depth, v.depth)
+    np.save(tact, touches)
+    sw.write_text(json.dumps([s.to_dict() for s in sweeps]))
+    out = tmp_path / "m.ply"
+    assert main(["complete", "--depth", str(depth), "--tactile", str(tact), "--sweeps", str(sw),
+                 "--out", str(out)]) == 0
+    np.testing.assert_allclose(trimesh.load(out).vertices, carved.mesh.vertices, atol=1e-5)
+    sw.write_text(json.dumps([{"start_pose": np.eye(4).tolist()}]))
+    assert main(["complete", "--depth", str(depth), "--sweeps", str(sw),
+                 "--out", str(tmp_path / "n.ply")]) == 2
+    assert "sweep 0" in capsys.readouterr().err and not (tmp_path / "n.ply").exists()

@@ -160,3 +160,28 @@ def test_varley2017_meshes_an_ideal_output(sphere_view, perfect):
     mesh = extract_surface(perfect, v.grid, v.depth, v.tactile, method="varley2017",
                            iterations=100)
     assert metrics.mesh_jaccard(mesh, v.mesh) > 0.75
+
+
+def test_carved_removes_what_the_hand_swept_through(sphere_view):
+    # a network that fills the whole grid, and the guarded moves that touched the sphere:
+    # the hand's path carves the visual hull's long tail behind the sphere
+    from visuotactile.sensing.free_space import free_space_distance
+    from visuotactile.sensing.guarded_touch import guarded_moves
+
+    v = sphere_view
+    pts, _, sweeps = guarded_moves(v.mesh, n_moves=6, seed=0, return_sweeps=True)
+    field = np.ones(v.grid.shape, np.float32)
+    plain = extract_surface(field, v.grid, v.depth, pts, smooth_iterations=0)
+    carved = extract_surface(field, v.grid, v.depth, pts, smooth_iterations=0,
+                             free_space=sweeps)
+    assert carved.is_watertight
+    h = v.grid.voxel_size / 2                  # the sample spacing at upsample 2
+    d_plain = free_space_distance(sweeps, trimesh.sample.volume_mesh(plain, 20000))
+    d_carved = free_space_distance(sweeps, trimesh.sample.volume_mesh(carved, 20000))
+    assert (d_plain < -h).mean() > 0.01 and d_plain.min() < -4 * h
+    assert d_carved.min() > -h               # nothing left where the hand went
+    j_plain, j_carved = metrics.mesh_jaccard(plain, v.mesh), metrics.mesh_jaccard(carved, v.mesh)
+    assert j_carved > j_plain + 0.02         # 0.83 -> 0.86
+    # no sweeps, no change
+    same = extract_surface(field, v.grid, v.depth, pts, smooth_iterations=0, free_space=[])
+    np.testing.assert_array_equal(same.vertices, plain.vertices)

@@ -155,6 +155,27 @@ def test_cli_build_info_and_torch_dataset(mesh_dir, tmp_path, capsys):
     np.testing.assert_array_equal(again[0][0].numpy(), mirrored[0][0].numpy())
 
 
+def test_procedural_categories_are_built_and_recorded(tmp_path, capsys):
+    out = tmp_path / "p.h5"
+    assert main(["dataset", "build", "--procedural", "2", "--categories", "can,box",
+                 "--views-per-mesh", "2", "--holdout-meshes", "0", "--workers", "1",
+                 "--out", str(out)]) == 0
+    info = dataset_info(out)
+    assert info["config"]["source"] == "procedural:2:box+can"
+    specs = mesh_specs(procedural=2, categories=["can", "box"])
+    assert [s.ref for s in specs] == ["0:0:box+can", "1:0:box+can"]
+    from visuotactile.dataset.build import load_spec
+    from visuotactile.objects.procedural import procedural_object
+    for i, spec in enumerate(specs):   # the file's meshes are the subset's objects
+        np.testing.assert_array_equal(load_spec(spec)[0].vertices,
+                                      procedural_object(i, 0, ["box", "can"])[1].vertices)
+    capsys.readouterr()
+    assert main(["dataset", "build", "--shapes", "2", "--categories", "can",
+                 "--out", str(tmp_path / "s.h5")]) == 2
+    assert "use it with --procedural" in capsys.readouterr().err
+    assert not (tmp_path / "s.h5").exists()
+
+
 def test_cli_refuses_bad_input(tmp_path, capsys):
     empty = tmp_path / "empty"
     empty.mkdir()

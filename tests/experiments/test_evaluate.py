@@ -136,6 +136,28 @@ def test_live_protocol_touch_curve(tmp_path, capsys):
     assert not (tmp_path / "x.json").exists()
 
 
+def test_free_space_carves_only_the_touch_network_and_is_recorded(tmp_path, capsys):
+    d = tmp_path / "meshes"
+    d.mkdir()
+    trimesh.creation.box((0.05, 0.09, 0.03)).export(d / "box.stl")
+    plain, carved = tmp_path / "plain.json", tmp_path / "carved.json"
+    for out, extra in ((plain, []), (carved, ["--free-space"])):
+        assert main(["evaluate", "--meshes", str(d), "--views", "1", "--protocol", "hand",
+                     "--methods", "cnn,depth-cnn", "--out", str(out)] + extra) == 0
+    a, b = (json.loads(p.read_text()) for p in (plain, carved))
+    assert "free_space" not in a["config"] and b["config"]["free_space"] is True
+    before = {row["method"]: row for row in a["cases"]}
+    after = {row["method"]: row for row in b["cases"]}
+    assert after["depth-cnn"]["jaccard_80"] == before["depth-cnn"]["jaccard_80"]
+    assert after["cnn"]["jaccard_80"] != before["cnn"]["jaccard_80"]
+    # the free space is the hand's: refused with Algorithm 1's touches, nothing written
+    capsys.readouterr()
+    assert main(["evaluate", "--meshes", str(d), "--protocol", "clean", "--free-space",
+                 "--out", str(tmp_path / "x.json")]) == 2
+    assert "--free-space carves where the hand swept" in capsys.readouterr().err
+    assert not (tmp_path / "x.json").exists()
+
+
 def test_protocols_share_the_views_and_differ_in_sensing():
     box = trimesh.creation.box((0.08, 0.11, 0.06))
     runs = {p: evaluate_objects([("box", box)], views=1, seed=3, methods=["convex-hull"],

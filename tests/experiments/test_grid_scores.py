@@ -89,3 +89,14 @@ def test_score_command_refuses_bad_input_without_writing(small_set, tmp_path, ca
     assert main(["score", "--model", "cnn", "--model", "cnn", "--data", str(small_set)]) == 2
     assert "names a network twice" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_a_shipped_name_is_hashed_by_its_file(small_set, tmp_path):
+    from visuotactile.models.checkpoint import shipped_weights
+    from visuotactile.provenance import file_hash
+
+    out = tmp_path / "shipped.json"
+    assert main(["score", "--model", "cnn", "--data", str(small_set), "--splits", "train",
+                 "--out", str(out)]) == 0
+    prov = json.loads(out.read_text())["provenance"]
+    assert prov["weights"]["cnn"]["sha256"] == file_hash(shipped_weights("cnn"))

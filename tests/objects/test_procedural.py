@@ -122,3 +122,22 @@ def test_bad_arguments():
         procedural_object(-3)
     with pytest.raises(InputError, match="at least 1"):
         procedural_objects(0)
+
+
+def test_a_subset_of_categories_draws_only_those():
+    from visuotactile.objects.procedural import CATEGORIES, check_categories
+
+    solid = ["ball", "box", "can"]
+    names = [name for name, _ in procedural_objects(9, seed=2, categories=solid)]
+    # every run of three holds each category once
+    assert [sorted(n.split("_", 2)[2] for n in names[i:i + 3]) for i in (0, 3, 6)] == [solid] * 3
+    # the full set, named or not, is the set it always was
+    assert check_categories(None) == CATEGORIES
+    full = procedural_object(9, seed=3)
+    again = procedural_object(9, seed=3, categories=list(CATEGORIES))
+    assert full[0] == again[0]
+    np.testing.assert_array_equal(full[1].vertices, again[1].vertices)
+    with pytest.raises(InputError, match="unknown procedural categories .*'jug'"):
+        procedural_objects(3, categories="box,jug")
+    with pytest.raises(InputError, match="none given"):
+        check_categories(" , ")

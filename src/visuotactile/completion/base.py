@@ -371,7 +371,7 @@ def observe(depth_points, tactile_points=None, camera_pose=None, t0=None) -> Obs
 
 
 def complete(depth_points, tactile_points=None, method: str = "cnn", camera_pose=None,
-             **options) -> Completion:
+             sweeps=None, **options) -> Completion:
     """Complete an object's shape from a depth view and optional tactile contacts.
 
     Parameters
@@ -388,6 +388,10 @@ def complete(depth_points, tactile_points=None, method: str = "cnn", camera_pose
     camera_pose : (4, 4) float, optional
         Pose of the camera in the frame of the clouds (camera-to-input transform). The
         clouds are moved into the camera frame for the method and the mesh moved back.
+    sweeps : sequence of HandSweep, optional
+        What the guarded moves that made the touches swept, in the clouds' frame
+        (:mod:`visuotactile.sensing.free_space`): the ``cnn``'s surface is carved where the
+        hand went before it touched. Other methods do not use them (a warning says so).
     **options
         Passed to the method (e.g. ``model=`` and ``surface=`` for the CNNs, ``n=`` for GPIS).
 
@@ -404,5 +408,30 @@ def complete(depth_points, tactile_points=None, method: str = "cnn", camera_pose
     t0 = time.perf_counter()
     check_method(method, options)
     obs = observe(depth_points, tactile_points, camera_pose, t0=t0)
+    if sweeps is not None and len(sweeps):
+        options = _with_sweeps(method, options, sweeps, obs)
     result = METHODS[method](obs.depth, obs.tactile, obs.grid, obs.stopwatch, **options)
     return obs.finish(result, method)
+
+
+#: the methods whose surface the hand's sweeps carve (the network that takes touches)
+SWEEP_METHODS = ("cnn",)
+
+
+def _with_sweeps(method: str, options: dict, sweeps, obs) -> dict:
+    # the sweeps, checked and in the camera frame, among the carved surface's options
+    from ..sensing.free_space import HandSweep
+
+    bad = [type(s).__name__ for s in sweeps if not isinstance(s, HandSweep)]
+    if bad:
+        raise InputError(f"sweeps must be HandSweep objects (visuotactile.sensing.free_space); "
+                         f"got {bad[0]}")
+    if method not in SWEEP_METHODS:
+        obs.warnings.append(f"{method} does not use the hand's sweeps; only "
+                            f"{', '.join(SWEEP_METHODS)} does")
+        return options
+    if obs.pose is not None:
+        inv = np.linalg.inv(obs.pose)
+        sweeps = [s.transformed(inv) for s in sweeps]
+    surface = {**(options.get("surface_options") or {}), "free_space": list(sweeps)}
+    return {**options, "surface_options": surface}

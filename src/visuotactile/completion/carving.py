@@ -33,9 +33,10 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from ..errors import InputError
+from ..sensing.free_space import free_space_distance
 
 __all__ = ["DepthImage", "OccluderDepth", "depth_image", "smooth_depth", "occluder_depth",
-           "observation_bounds", "touch_bounds", "support_bounds"]
+           "observation_bounds", "touch_bounds", "support_bounds", "sweep_bounds"]
 
 #: projected points used to estimate the pixel pitch (more adds time, not accuracy)
 _PITCH_SAMPLES = 2000
@@ -369,6 +370,32 @@ def support_bounds(points, plane, width: float) -> np.ndarray:
     pl = np.asarray(plane, dtype=np.float64).reshape(4)
     height = np.asarray(points, dtype=np.float64).reshape(-1, 3) @ pl[:3] + pl[3]
     return _ramp(height, width)
+
+
+def sweep_bounds(points, sweeps, width: float, margin: float = 0.0) -> np.ndarray:
+    """Upper bound on an occupancy field from where the hand swept: 0 inside the sweeps.
+
+    The free-space counterpart of a guarded move's contacts
+    (:mod:`visuotactile.sensing.free_space`): the palm and fingers passed through that
+    volume before they touched, so nothing of the object is there.
+
+    Parameters
+    ----------
+    points : (M, 3) float
+        Sample positions, in the frame of the sweeps.
+    sweeps : sequence of HandSweep
+    width : float
+        Half-width of the ramp across the swept volume's surface (metres).
+    margin : float
+        Metres by which the swept volume is shrunk first (the hand pose's own error).
+
+    Returns
+    -------
+    (M,) float
+        ``upper``: 0 inside the swept volume, 0.5 on its surface, 1 beyond ``width``.
+    """
+    d = free_space_distance(sweeps, points, margin=margin, within=width)
+    return _ramp(d, width)
 
 
 def _ramp(s: np.ndarray, width: float) -> np.ndarray:

@@ -21,12 +21,14 @@ import numpy as np
 
 from .. import io
 from ..errors import InputError
-from .base import complete
+from .base import SWEEP_METHODS, complete
 
 __all__ = ["run_cli", "report"]
 
 #: the methods that take a network (``--model``)
 NETWORK_METHODS = ("cnn", "depth-cnn")
+#: the network methods that take touches, and so the hand's sweeps that made them
+TOUCH_NETWORK_METHODS = SWEEP_METHODS
 
 
 def report(result, args, reading=None, mesh_checks: bool = True) -> dict:
@@ -46,6 +48,7 @@ def report(result, args, reading=None, mesh_checks: bool = True) -> dict:
                         else str(args.depth_image)),
         "bag": None if reading is None else reading.to_dict(),
         "tactile": None if args.tactile is None else str(args.tactile),
+        "sweeps": None if getattr(args, "sweeps", None) is None else str(args.sweeps),
         "model": _model_arg(args.model),
         "symmetric": bool(getattr(args, "symmetric", False)),
         "precision": getattr(args, "precision", "fp32"),
@@ -205,9 +208,46 @@ def table_options(method: str, plane) -> dict:
     """The keywords of :func:`visuotactile.completion.complete` that bound a network
     method's surface by the table the object stands on (nothing of it inside the table);
     none for another method or without a table."""
-    if plane is None or method not in NETWORK_METHODS:
-        return {}
-    return {"surface_options": {"support_plane": plane}}
+    return evidence_options(method, plane=plane)
+
+
+def evidence_options(method: str, plane=None, sweeps=(), options=None) -> dict:
+    """A method's keywords of :func:`visuotactile.completion.complete`, with the evidence
+    beyond the two clouds that bounds a network method's surface.
+
+    Parameters
+    ----------
+    method : str
+    plane : (4,) float, optional
+        The table the object stands on: nothing of it inside (network methods).
+    sweeps : sequence of HandSweep
+        What the guarded moves that made the touches swept, camera frame: nothing of the
+        object there (:mod:`visuotactile.sensing.free_space`; network methods that take
+        the touches, :data:`TOUCH_NETWORK_METHODS`, since the free space is part of the touch).
+    options : dict, optional
+        The method's other keywords (its ``surface_options`` are kept and added to).
+
+    Returns
+    -------
+    dict
+
+    Examples
+    --------
+    >>> evidence_options("cnn", plane=[0, 0, -1, 0.5], options={"symmetric": True})
+    {'symmetric': True, 'surface_options': {'support_plane': [0, 0, -1, 0.5]}}
+    >>> evidence_options("convex-hull", plane=[0, 0, -1, 0.5])
+    {}
+    """
+    out = dict(options or {})
+    surface = dict(out.get("surface_options") or {})
+    if plane is not None and method in NETWORK_METHODS:
+        surface["support_plane"] = plane
+    sweeps = [s for s in sweeps if s is not None]
+    if sweeps and method in TOUCH_NETWORK_METHODS:
+        surface["free_space"] = sweeps
+    if surface:
+        out["surface_options"] = surface
+    return out
 
 
 def _cloud_from_image(image, intrinsics, args, source: str):
@@ -341,6 +381,7 @@ def run_cli(args) -> int:
                      {"--depth": args.depth, "--depth-image": image, "--bag": bag,
                       "--intrinsics": getattr(args, "intrinsics", None),
                       "--mask": getattr(args, "mask", None), "--tactile": args.tactile,
+                      "--sweeps": getattr(args, "sweeps", None),
                       "--camera-pose": getattr(args, "camera_pose", None),
                       "--model": [m for m in (args.model or []) if Path(m).exists()]})
     if getattr(args, "frame", "camera") == "world" and getattr(args, "camera_pose", None) is None:
@@ -401,7 +442,11 @@ def run_cli(args) -> int:
         options["precision"] = precision
     if scene is not None and args.method in NETWORK_METHODS:
         options["surface_options"] = scene_surface_options(scene)
-    result = complete(depth, tactile, method=args.method, **options)
+    sweeps = None
+    if getattr(args, "sweeps", None) is not None:
+        from ..sensing.free_space import read_sweeps
+        sweeps = read_sweeps(args.sweeps)
+    result = complete(depth, tactile, method=args.method, sweeps=sweeps, **options)
     for warning in result.warnings:
         print(f"visuotactile complete: warning: {warning}", file=sys.stderr)
     if len(result.mesh.faces) == 0:

@@ -40,7 +40,7 @@ from ..errors import InputError
 from ..grid import VoxelGrid
 from .base import Stopwatch
 from .carving import (depth_image, observation_bounds, occluder_depth, smooth_depth,
-                      support_bounds, touch_bounds)
+                      support_bounds, sweep_bounds, touch_bounds)
 from .noise import depth_noise, silhouette_margin as noisy_margin
 from .noise import depth_smoothing as noisy_smoothing
 
@@ -318,6 +318,7 @@ def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
                    level: float = 0.5, upsample: int = 2, order: int = 1, erode: float = 0.5,
                    slab: float = 0.5, touch_radius: float = 0.5, silhouette: bool = True,
                    min_component: float = 0.1, smooth_iterations: int = 5,
+                   free_space=(), free_space_margin: float = 0.0,
                    occluders=None, support_plane=None, silhouette_margin="auto",
                    depth_smoothing=0.0, stopwatch=None) -> trimesh.Trimesh:
     """Our extractor: the network's field, bounded by the depth view and the touches.
@@ -373,6 +374,13 @@ def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
         held-out YCB meshes ``"auto"`` raises the mesh Jaccard at 80^3 by 0.005 on nearly
         every view and the mean Hausdorff distance by 0.02 to 0.04 mm
         (docs/results/completion/live_grade.md): a trade, so it is not the default.
+    free_space : sequence of HandSweep, optional
+        The guarded moves that made the touches, camera frame
+        (:class:`visuotactile.sensing.free_space.HandSweep`): the field is carved where the
+        hand swept before it touched (:func:`.carving.sweep_bounds`).
+    free_space_margin : float
+        Metres by which that volume is shrunk first: how far the hand's pose may be off in
+        the camera's frame.
     stopwatch : Stopwatch, optional
         Receives the time of each stage.
 
@@ -459,6 +467,14 @@ def carved_surface(probabilities, grid: VoxelGrid, depth=None, tactile=None, *,
                                   width)
             field = np.maximum(field, forced)
             evidence |= forced > 0.5
+        if free_space is not None and len(free_space):
+            # the hand swept through here before it touched: nothing is there, whatever
+            # the network or a touch's ball says (a ball's outer half lies in the finger)
+            cand = np.nonzero(field > CARVE_FLOOR)
+            pts = origin + np.stack(cand, axis=1) * h
+            field[cand] = np.minimum(field[cand], sweep_bounds(pts, free_space, width,
+                                                               free_space_margin))
+            evidence &= field > 0.5
         if min_component > 0:
             # detached blobs the network made up; any blob holding an observed point or a
             # touch is real, however small (a fork's tines, a chain's links)

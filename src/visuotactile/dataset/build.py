@@ -56,7 +56,8 @@ class MeshSpec:
     """Where one mesh comes from, small enough to send to a worker process.
 
     ``kind`` is ``"file"`` (``ref`` a path), ``"shape"`` or ``"procedural"`` (``ref`` is
-    ``"index:seed"`` of the object in its generator).
+    ``"index:seed"`` of the object in its generator, and ``":cat1+cat2"`` after it where a
+    procedural set draws from some of its categories only).
     """
 
     name: str
@@ -103,7 +104,7 @@ _SHAPE_KINDS = {"continuous": "shape", "hypotheses": "shape_hypotheses"}
 
 def mesh_specs(meshes: Optional[str] = None, shapes: Optional[int] = None,
                procedural: Optional[int] = None, seed: int = 0,
-               shapes_variant: str = "continuous") -> list:
+               shapes_variant: str = "continuous", categories=None) -> list:
     """The meshes of a build, as :class:`MeshSpec` in a fixed order.
 
     Parameters
@@ -118,9 +119,15 @@ def mesh_specs(meshes: Optional[str] = None, shapes: Optional[int] = None,
         Seed of the generated sets.
     shapes_variant : {"continuous", "hypotheses"}
         Which geometric-shapes set (:mod:`visuotactile.objects.shapes`).
+    categories : str or sequence of str, optional
+        With ``procedural``: draw from these categories only
+        (:func:`visuotactile.objects.procedural.check_categories`), e.g. to train on fewer
+        open, hollow objects than the full set's four in eleven.
     """
     if sum(x is not None for x in (meshes, shapes, procedural)) != 1:
         raise InputError("give exactly one source: --meshes DIR, --shapes N or --procedural N")
+    if categories is not None and procedural is None:
+        raise InputError("--categories chooses procedural objects: use it with --procedural N")
     if meshes is not None:
         from ..objects.folder import list_meshes
         return [MeshSpec(s.name, "file", str(s.path)) for s in list_meshes(meshes)]
@@ -135,8 +142,13 @@ def mesh_specs(meshes: Optional[str] = None, shapes: Optional[int] = None,
         if n > available:
             raise InputError(f"the hypotheses shapes set has {available} objects; "
                              f"asked for {n}")
+    subset = ""
+    if categories is not None:
+        from ..objects.procedural import CATEGORIES, check_categories
+        names = check_categories(categories)
+        subset = "" if names == CATEGORIES else ":" + "+".join(names)
     # Object i of a generator depends on (i, seed) only, not on how many are asked for.
-    return [MeshSpec(f"{kind}_{i:05d}", kind, f"{i}:{seed}") for i in range(n)]
+    return [MeshSpec(f"{kind}_{i:05d}", kind, f"{i}:{seed}{subset}") for i in range(n)]
 
 
 def load_spec(spec: MeshSpec):
@@ -146,12 +158,13 @@ def load_spec(spec: MeshSpec):
         return load_mesh(spec.ref), None
     variants = {kind: variant for variant, kind in _SHAPE_KINDS.items()}
     if spec.kind in variants or spec.kind == "procedural":
-        index, seed = (int(x) for x in spec.ref.split(":"))
+        index, seed, *subset = spec.ref.split(":")
+        index, seed = int(index), int(seed)
         if spec.kind in variants:
             from ..objects.shapes import geometric_shape
             return geometric_shape(index, seed, variants[spec.kind])[1], "shape"
         from ..objects.procedural import procedural_object
-        return procedural_object(index, seed)[1], None
+        return procedural_object(index, seed, subset[0].split("+") if subset else None)[1], None
     raise InputError(f"unknown mesh source kind {spec.kind!r}")
 
 
@@ -485,11 +498,15 @@ def build_dataset(specs, out, config: BuildConfig, workers: Optional[int] = None
 def run_cli(args) -> int:
     """``visuotactile dataset build``."""
     variant = getattr(args, "shapes_variant", "continuous")
+    categories = getattr(args, "categories", None)
     specs = mesh_specs(meshes=args.meshes, shapes=args.shapes, procedural=args.procedural,
-                       seed=args.seed, shapes_variant=variant)
+                       seed=args.seed, shapes_variant=variant, categories=categories)
     shapes_source = f"shapes:{args.shapes}" + ("" if variant == "continuous" else f":{variant}")
+    # a subset of the categories is part of what the set is: "procedural:N:box+can"
+    subset = specs[0].ref.split(":")[2:] if args.procedural is not None else []
+    procedural_source = ":".join([f"procedural:{args.procedural}", *subset])
     source = (f"meshes:{args.meshes}" if args.meshes else
-              shapes_source if args.shapes is not None else f"procedural:{args.procedural}")
+              shapes_source if args.shapes is not None else procedural_source)
     if args.views_per_mesh is not None and args.views_per_mesh < 1:
         raise InputError(f"--views-per-mesh must be at least 1; got {args.views_per_mesh}")
     if not 0.0 <= args.holdout_views < 1.0:

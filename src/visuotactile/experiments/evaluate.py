@@ -77,7 +77,7 @@ def evaluate_objects(objects, views: int = 3, seed: int = 0, methods=ALL_METHODS
                      protocol: Optional[str] = None, moves=None,
                      contact_error: float = 0.003, engine: str = "local",
                      workers: Optional[int] = None, address: Optional[str] = None,
-                     touch_policies=None) -> dict:
+                     touch_policies=None, free_space: bool = False) -> dict:
     """Complete simulated views of objects with every method and score them.
 
     Parameters
@@ -123,6 +123,10 @@ def evaluate_objects(objects, views: int = 3, seed: int = 0, methods=ALL_METHODS
         methods that take touches and give probabilities (``cnn``), the others get
         ``random`` only.  Adds ``touch_policies`` (policy -> moves -> per-method summary)
         and ``touch_policy_tests`` (each policy against ``random``, paired per view).
+    free_space : bool
+        Hand touches: carve the ``cnn``'s surface where each guarded move's hand swept
+        before it touched (:func:`visuotactile.completion.command.evidence_options`), as a
+        robot that knows its own hand's path can.
 
     Returns
     -------
@@ -175,7 +179,7 @@ def evaluate_objects(objects, views: int = 3, seed: int = 0, methods=ALL_METHODS
                   levels=levels, methods=methods, method_options=method_options,
                   done={k: c for k, c in done.items() if k[0] == name},
                   split=_split_of(name, split_lookup), keep=keep_completions,
-                  policies=policies,
+                  policies=policies, free_space=free_space,
                   # here, the resume file is saved after every view; elsewhere per object
                   on_view=(lambda cs: on_case(finished + cs))
                   if in_process and on_case is not None else None)
@@ -199,6 +203,8 @@ def evaluate_objects(objects, views: int = 3, seed: int = 0, methods=ALL_METHODS
         config["protocol"] = protocol
     if touch == "hand":
         config.update(moves=curve if curve is not None else n_moves, contact_error=contact_error)
+        if free_space:
+            config["free_space"] = True
     all_cases = cases
     if policies:
         config["touch_policies"] = policies
@@ -232,13 +238,15 @@ def _object_task(task: dict) -> tuple:
 
 
 def _evaluate_object(oi, name, mesh, views, seed, sensing, levels, methods, method_options,
-                     done, split, keep, on_view=None, policies=None) -> tuple:
+                     done, split, keep, on_view=None, policies=None,
+                     free_space: bool = False) -> tuple:
     """Every view, touch level and method of one object: ``(cases, views, completions)``.
 
     One task of :func:`evaluate_objects` (see there for the arguments); ``on_view`` is
     called with the object's cases after each view.
     """
     from ..completion import complete
+    from ..completion.command import evidence_options
     from ..simulation import ObjectScene
 
     policies = list(policies or [])
@@ -258,7 +266,8 @@ def _evaluate_object(oi, name, mesh, views, seed, sensing, levels, methods, meth
                     continue
                 touches = None if method == "depth-cnn" else grid_touches(view)
                 c = complete(obs.depth, touches, method=method,
-                             **method_options.get(method, {}))
+                             **evidence_options(method, sweeps=obs.free_space() if free_space
+                                                else (), options=method_options.get(method)))
                 if k == 0:
                     first[method] = c
                 row = {"mesh": name, "view": view.view, "method": method, "split": split}
@@ -573,8 +582,14 @@ def run_cli(args) -> int:
     if split != "all":
         config["split"] = split
     config.update(network_config(method_options))
+    free_space = bool(getattr(args, "free_space", False))
+    if free_space and touch != "hand":
+        raise InputError("--free-space carves where the hand swept: use it with --protocol "
+                         "hand or live (or --touch hand)")
     if touch == "hand":
         config.update(moves=moves, contact_error=contact_error)
+        if free_space:
+            config["free_space"] = True
     if policies:
         config["touch_policies"] = policies
     save = CaseLog(args.out, config)
@@ -587,7 +602,7 @@ def run_cli(args) -> int:
                               method_options=method_options,
                               done=load_done(args.out, config), on_case=save,
                               engine=engine, workers=workers, address=address,
-                              touch_policies=policies or None)
+                              touch_policies=policies or None, free_space=free_space)
     if not result["cases"]:
         save.finish()
         raise InputError(f"no view of the {len(objects)} meshes in {args.meshes} passed the "

@@ -211,9 +211,14 @@ def run_cli(args) -> int:
               + " |" for name in names]
     from ..provenance import file_hash, provenance, stamp
 
+    from ..models.checkpoint import shipped_weights
+
     prov = provenance(getattr(args, "command_line", None))
-    prov["weights"] = {m: {"path": m, "sha256": file_hash(m) if Path(m).is_file() else None}
-                       for m in args.model}
+    # a shipped name is hashed by its file, as a path is
+    files = {m: Path(m) if Path(m).is_file() or m not in ("cnn", "depth-cnn")
+             else Path(shipped_weights(m)) for m in args.model}
+    prov["weights"] = {m: {"path": m, "sha256": file_hash(f) if f.is_file() else None}
+                       for m, f in files.items()}
     prov["data_sha256"] = file_hash(args.data)
     lines += ["", stamp(prov).strip()]
     print("\n".join(lines))

@@ -30,7 +30,8 @@ import trimesh
 
 from ..errors import InputError
 
-__all__ = ["CATEGORIES", "SIZE_RANGES", "procedural_object", "procedural_objects"]
+__all__ = ["CATEGORIES", "SIZE_RANGES", "check_categories", "procedural_object",
+           "procedural_objects"]
 
 #: longest side (metres) of each category, within the YCB range of 3 to 30 cm
 SIZE_RANGES = {
@@ -272,10 +273,38 @@ _BUILDERS = {"box": _box, "can": _can, "ball": _ball, "cone": _cone, "torus": _t
 
 # ------------------------------------------------------------------------ public
 
-def procedural_object(index: int, seed: int = 0) -> tuple[str, trimesh.Trimesh]:
+def check_categories(categories) -> tuple:
+    """The procedural categories asked for, checked, in :data:`CATEGORIES` order.
+
+    Parameters
+    ----------
+    categories : str or sequence of str or None
+        Category names (a comma-separated string is split), or None for all of them.
+
+    Returns
+    -------
+    tuple of str
+
+    Examples
+    --------
+    >>> check_categories("can,box")
+    ('box', 'can')
+    """
+    if categories is None:
+        return CATEGORIES
+    names = categories.split(",") if isinstance(categories, str) else list(categories)
+    names = {str(n).strip() for n in names if str(n).strip()}
+    unknown = sorted(names - set(CATEGORIES))
+    if unknown or not names:
+        raise InputError(f"unknown procedural categories {unknown or '(none given)'}; expected "
+                         f"some of {', '.join(CATEGORIES)}")
+    return tuple(c for c in CATEGORIES if c in names)
+
+
+def procedural_object(index: int, seed: int = 0, categories=None) -> tuple[str, trimesh.Trimesh]:
     """Object ``index`` of the procedural set drawn with ``seed``.
 
-    Each run of ``len(CATEGORIES)`` consecutive indices holds one object of every
+    Each run of ``len(categories)`` consecutive indices holds one object of every
     category, in an order shuffled by the seed; the object's longest side is drawn
     uniformly in its category's :data:`SIZE_RANGES` and its shape parameters at random.
 
@@ -285,6 +314,10 @@ def procedural_object(index: int, seed: int = 0) -> tuple[str, trimesh.Trimesh]:
         Position in the set (>= 0).
     seed : int
         Seed of the set; the same (index, seed) always gives the same mesh.
+    categories : sequence of str, optional
+        Draw from these categories only (:func:`check_categories`); all of
+        :data:`CATEGORIES` by default. A set of fewer categories is a different set: its
+        object ``index`` is drawn anew.
 
     Returns
     -------
@@ -297,10 +330,13 @@ def procedural_object(index: int, seed: int = 0) -> tuple[str, trimesh.Trimesh]:
     index = int(index)
     if index < 0:
         raise InputError(f"procedural object index must be >= 0; got {index}")
-    cycle, position = divmod(index, len(CATEGORIES))
-    order = np.random.default_rng([seed, cycle, 0]).permutation(len(CATEGORIES))
-    category = CATEGORIES[order[position]]
-    rng = np.random.default_rng([seed, index, 1])
+    names = check_categories(categories)
+    cycle, position = divmod(index, len(names))
+    order = np.random.default_rng([seed, cycle, 0]).permutation(len(names))
+    category = names[order[position]]
+    # the full set keeps the draws it always had; a subset draws its own
+    extra = [] if names == CATEGORIES else [CATEGORIES.index(c) + 2 for c in names]
+    rng = np.random.default_rng([seed, index, 1, *extra])
     size = rng.uniform(*SIZE_RANGES[category])
     mesh = _BUILDERS[category](rng, size)
     # the parts of a category only roughly add up to the drawn size; make it exact
@@ -311,7 +347,7 @@ def procedural_object(index: int, seed: int = 0) -> tuple[str, trimesh.Trimesh]:
     return name, mesh
 
 
-def procedural_objects(n: int, seed: int = 0) -> list[tuple[str, trimesh.Trimesh]]:
+def procedural_objects(n: int, seed: int = 0, categories=None) -> list[tuple[str, trimesh.Trimesh]]:
     """The first ``n`` objects of the procedural set.
 
     Parameters
@@ -319,6 +355,8 @@ def procedural_objects(n: int, seed: int = 0) -> list[tuple[str, trimesh.Trimesh
     n : int
         Number of objects.
     seed : int
+    categories : sequence of str, optional
+        As for :func:`procedural_object`.
 
     Returns
     -------
@@ -327,4 +365,5 @@ def procedural_objects(n: int, seed: int = 0) -> list[tuple[str, trimesh.Trimesh
     """
     if n < 1:
         raise InputError(f"number of procedural objects must be at least 1; got {n}")
-    return [procedural_object(i, seed) for i in range(n)]
+    names = check_categories(categories)
+    return [procedural_object(i, seed, names) for i in range(n)]

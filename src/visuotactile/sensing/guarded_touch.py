@@ -36,6 +36,7 @@ from ..hand.collision import ObjectCollider
 from ..hand.kinematics import HandConfig, palm_pose_from_approach
 from ..hand.motion import approach_to_contact, auto_grasp
 from ..plane import check_plane, table_slab
+from .free_space import HandSweep
 
 __all__ = ["guarded_touch", "guarded_moves", "random_moves", "execute_move", "GuardedMove",
            "MoveResult", "N_MOVES", "TOUCH_JOINT_STEP", "TABLE_CLEARANCE", "table_obstacles",
@@ -122,12 +123,23 @@ class MoveResult:
         Where the palm stopped (None if the move could not start clear of the object).
     config : HandConfig or None
         The closed fingers.
+    start : (4, 4) float or None
+        Where the palm started (after any back-off; None if it could not start clear).
     """
 
     points: np.ndarray
     touched: bool
     palm_pose: np.ndarray | None = None
     config: HandConfig | None = None
+    start: np.ndarray | None = None
+
+    def sweep(self, spread: float) -> HandSweep | None:
+        """The volume the move swept (:class:`~.free_space.HandSweep`), or None if it never
+        started; ``spread`` is the move's finger spread."""
+        if self.start is None or self.palm_pose is None:
+            return None
+        closed = self.config.to_array() if self.touched and self.config is not None else None
+        return HandSweep(self.start, self.palm_pose, spread, closed)
 
 
 def level_approach(towards, table) -> np.ndarray:
@@ -303,18 +315,19 @@ def execute_move(collider: ObjectCollider, move: GuardedMove,
         return MoveResult(np.zeros((0, 3)), False)
     pose, touched = approach_to_contact(stops, start, open_hand, max_distance=travel)
     if not touched:
-        return MoveResult(np.zeros((0, 3)), False, pose, open_hand)
+        return MoveResult(np.zeros((0, 3)), False, pose, open_hand, start)
     config = auto_grasp(stops, pose, open_hand, breakaway=False, step=joint_step)
     found = stops.contacts(collider.hand.link_poses(config, pose)).points
     if len(found):
         found = found[collider.surface_distance(found) <= MAX_CONTACT_GAP]
-    return MoveResult(np.asarray(found, dtype=np.float64).reshape(-1, 3), True, pose, config)
+    return MoveResult(np.asarray(found, dtype=np.float64).reshape(-1, 3), True, pose, config,
+                      start)
 
 
 def guarded_moves(mesh, camera_position=(0.0, 0.0, 0.0), n_moves: int = N_MOVES, seed=0,
                   collider: ObjectCollider | None = None,
                   joint_step: float = TOUCH_JOINT_STEP,
-                  table=None) -> tuple[np.ndarray, np.ndarray]:
+                  table=None, return_sweeps: bool = False) -> tuple:
     """Contact points of guarded moves behind an object, and the move that made each.
 
     The moves of :func:`random_moves`, each executed by :func:`execute_move`.
@@ -337,6 +350,8 @@ def guarded_moves(mesh, camera_position=(0.0, 0.0, 0.0), n_moves: int = N_MOVES,
     table : (4,) float, optional
         The plane of the table the object stands on, in the mesh's frame: moves are level
         and start above it, and the hand stops on it (module docstring).
+    return_sweeps : bool
+        Also return what each move swept.
 
     Returns
     -------
@@ -345,6 +360,10 @@ def guarded_moves(mesh, camera_position=(0.0, 0.0, 0.0), n_moves: int = N_MOVES,
         mesh's frame.
     moves : (K,) int
         The move (0 to ``n_moves - 1``) of each contact; moves that miss add none.
+    sweeps : list of HandSweep or None
+        With ``return_sweeps``: the volume each move swept, in the mesh's frame, one per
+        move in order (None for a move that could not start clear of the object); a move
+        that missed swept free space too.
     """
     if int(n_moves) < 0:
         raise InputError(f"the number of guarded moves must be >= 0; got n_moves={n_moves}")
@@ -352,16 +371,17 @@ def guarded_moves(mesh, camera_position=(0.0, 0.0, 0.0), n_moves: int = N_MOVES,
     rng = np.random.default_rng(seed)
     plans = random_moves(collider, camera_position, int(n_moves), rng, table=table)
     stops = table_obstacles(collider, table) if table is not None and plans else None
-    points, moves = [], []
+    points, moves, sweeps = [], [], []
     for move, plan in enumerate(plans):
         done = execute_move(collider, plan, joint_step, obstacles=stops)
+        sweeps.append(done.sweep(plan.spread))
         if not done.touched:
             continue
         points.append(done.points)
         moves.append(np.full(len(done.points), move, dtype=np.int64))
-    if not points:
-        return np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
-    return np.vstack(points), np.concatenate(moves)
+    out = ((np.vstack(points), np.concatenate(moves)) if points
+           else (np.zeros((0, 3)), np.zeros(0, dtype=np.int64)))
+    return out + (sweeps,) if return_sweeps else out
 
 
 def guarded_touch(mesh, camera_position=(0.0, 0.0, 0.0), n_moves: int = N_MOVES, seed=0,
