@@ -264,6 +264,14 @@ def test_init_refuses_weights_that_saw_a_holdout_mesh(tmp_path):
     with pytest.raises(InputError, match="holds out .*box0"):
         train(other, tmp_path / "b.pt", init=first.out, **kw)
     assert not (tmp_path / "b.pt").exists()
+    # a fine-tune on other meshes records both its own and its starting weights' meshes
+    renamed = tmp_path / "r.h5"
+    write_triplet_file(renamed)
+    with h5py.File(renamed, "r+") as f:
+        f["meshes/name"][0] = b"crate9"
+    tuned = train(renamed, tmp_path / "t.pt", init=first.out, **kw)
+    seen = load_model(tuned.out).checkpoint_meta["mesh_splits"]["train_mesh"]
+    assert {"box0", "crate9"} <= set(seen)
 
 
 def test_bad_settings_are_refused(splits, tmp_path):

@@ -80,6 +80,15 @@ def main(argv=None) -> int:
     version = load_checkpoint(run).get("version", "")
     meta = dict(net.checkpoint_meta)
     meta["mesh_splits"] = mesh_splits(args.data)
+    # a fine-tune has seen its starting weights' training meshes too (read before the
+    # shipped file is replaced, when it started from the shipped network)
+    init = meta.get("config", {}).get("init")
+    seen = set(meta["mesh_splits"].get("train_mesh", []))
+    seen |= set((net.checkpoint_meta.get("mesh_splits") or {}).get("train_mesh", []))
+    if init:
+        seen |= set((load_model(init).checkpoint_meta.get("mesh_splits") or {})
+                    .get("train_mesh", []))
+    meta["mesh_splits"]["train_mesh"] = sorted(seen)
     rows = training_log(run)
     wall = max((float(r["wall_s"]) for r in rows), default=float("nan"))
     last_step = max((int(r["step"]) for r in rows), default=meta.get("step", 0))

@@ -367,6 +367,9 @@ def _add_grasp(sub) -> None:
     g.add_argument("--symmetric", action="store_true",
                    help="network methods: average each network over the grid's 8 mirror "
                         "images (the confidence rankings then also weigh their spread)")
+    g.add_argument("--free-space", action="store_true",
+                   help="hand protocols: carve cnn's surface where each guarded move's hand "
+                        "swept before it touched (as 'evaluate --free-space')")
     g.add_argument("--no-lift", action="store_true",
                    help="skip the MuJoCo lift test (Table V's lift success)")
     g.add_argument("--ranking", default=None, metavar="NAME", help=RANKING_HELP)

@@ -656,6 +656,10 @@ def _train(data, out: Path, cfg: TrainConfig, run: _Run) -> TrainResult:
     sets, holdout, net, opt = _setup(data, cfg, run)
     key = cfg.key(net.hparams, {s: len(d) for s, d in sets.items()})
     ckpt = _Checkpoints(out, data, key, holdout, run)
+    if cfg.init is not None and ckpt.mesh_splits is not None:
+        # a fine-tuned network has seen its starting weights' training meshes too: its
+        # record says so, resumed or not, so that fine-tuning from it checks them as well
+        ckpt.mesh_splits = _with_seen(ckpt.mesh_splits, cfg.init)
     resumed = _resume(ckpt.last_path, net, opt, key, run)
     start, wall0, best = 0, 0.0, {"step": 0, "jaccard": -math.inf, "metrics": {}}
     if resumed is not None:
@@ -673,6 +677,15 @@ def _train(data, out: Path, cfg: TrainConfig, run: _Run) -> TrainResult:
         return TrainResult(net, start, best["step"], best["metrics"], **result)
     step, best = _loop(net, opt, sets, cfg, run, ckpt, start, wall0, best)
     return TrainResult(net, step, best["step"], best["metrics"], **result)
+
+
+def _with_seen(mesh_splits: dict, init) -> dict:
+    """``mesh_splits`` with the training meshes of the weights ``init`` added to its own."""
+    meta = load_model(init, device="cpu").checkpoint_meta
+    seen = (meta.get("mesh_splits") or {}).get("train_mesh", [])
+    out = {k: list(v) for k, v in mesh_splits.items()}
+    out["train_mesh"] = sorted(set(out.get("train_mesh", [])) | set(seen))
+    return out
 
 
 def _load_initial(net, cfg: TrainConfig, mesh_splits: dict | None, run: _Run) -> None:

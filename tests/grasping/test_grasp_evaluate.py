@@ -222,6 +222,16 @@ def test_tabletop_live_run_with_touches_above_the_table(tmp_path):
                                sensing=protocol_sensing("live"))[0]
     assert view.table is not None
     assert plane_height(view.table, view.observation.tactile).min() > -0.012
+    # the hand's sweeps carve the cnn's surface on the table too, and the run says so
+    assert len(view.observation.free_space()) == 6
+    carved = tmp_path / "carved.json"
+    assert main(["grasp", "evaluate", "--meshes", str(meshes), "--views", "1", "--methods",
+                 "cnn", "--directions", "2", "--grasps", "1", "--no-lift", "--protocol", "live",
+                 "--free-space", "--out", str(carved)]) == 0
+    assert json.loads(carved.read_text())["config"]["free_space"] is True
+    assert main(["grasp", "evaluate", "--meshes", str(meshes), "--free-space",
+                 "--out", str(tmp_path / "x.json")]) == 2
+    assert not (tmp_path / "x.json").exists()
 
 
 def test_cli_plans_on_given_weights_mirror_averaged(tmp_path, capsys):

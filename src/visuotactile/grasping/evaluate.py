@@ -421,7 +421,7 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
                     workers: Optional[int] = None, address: Optional[str] = None,
                     n_lifts: int = N_LIFTS, ranking=None, setup: str = "tabletop",
                     touch_policy: Optional[str] = None,
-                    method_options: Optional[dict] = None) -> dict:
+                    method_options: Optional[dict] = None, free_space: bool = False) -> dict:
     """Plan on every method's completion of simulated views and execute on the truth.
 
     Parameters
@@ -476,6 +476,9 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
         Method name -> keywords of :func:`visuotactile.completion.complete` for it (the
         weights, ``symmetric``; :func:`visuotactile.completion.command.network_options`),
         recorded in the result's config.
+    free_space : bool
+        Hand protocols: carve the ``cnn``'s surface where each guarded move's hand swept
+        before it touched (:func:`visuotactile.completion.command.evidence_options`).
 
     Returns
     -------
@@ -525,7 +528,7 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
                   methods=methods, n_execute=n_execute, n_directions=n_directions,
                   lift=lift, cache_dir=cache_dir, n_lifts=n_lifts, ranking=ranking,
                   setup=setup, touch_policy=touch_policy,
-                  method_options=method_options or {},
+                  method_options=method_options or {}, free_space=free_space,
                   split=split_lookup.get(name, "unseen_mesh"),
                   done={k: c for k, c in done.items() if k[0] == name},
                   # here, the resume file is saved after every view; elsewhere per object
@@ -554,6 +557,8 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
         config.update(moves=moves, contact_error=contact_error)
         if touch_policy is not None:
             config.update(touch_policy=touch_policy)
+        if free_space:
+            config.update(free_space=True)
     from ..completion.command import network_config
     config.update(network_config(method_options))
     baseline = BASELINE if BASELINE in methods else methods[0]
@@ -651,11 +656,12 @@ def tabletop_views(name, mesh, n_views: int, seed=0, sensing=None, scene=None,
 
 def _grasp_object(oi, name, mesh, views, seed, sensing, methods, n_execute, n_directions,
                   lift, cache_dir, split, done, on_view=None, n_lifts=1, ranking=None,
-                  setup: str = "tabletop", touch_policy=None, method_options=None) -> list:
+                  setup: str = "tabletop", touch_policy=None, method_options=None,
+                  free_space: bool = False) -> list:
     """The cases of every view and method of one object (a task of :func:`evaluate_grasps`,
     whose arguments these are); ``on_view`` is called with them after each view."""
     from ..completion import complete
-    from ..completion.command import table_options
+    from ..completion.command import evidence_options
     from ..simulation import ObjectScene, grid_touches, simulate_views
     from .mass import object_mass
     from .table import plane_from_camera_pose, table_slab
@@ -704,8 +710,9 @@ def _grasp_object(oi, name, mesh, views, seed, sensing, methods, n_execute, n_di
             else:
                 # the networks know the table, as 'grasp plan --table auto' tells them: nothing
                 # of the object lies inside it
-                options = {**(method_options or {}).get(method, {}),
-                           **table_options(method, table)}
+                options = evidence_options(
+                    method, plane=table, sweeps=obs.free_space() if free_space else (),
+                    options=(method_options or {}).get(method))
                 t0 = time.perf_counter()
                 c = complete(obs.depth, touches, method=method, **options)
                 elapsed = time.perf_counter() - t0
@@ -794,6 +801,12 @@ def run_cli(args) -> int:
             raise InputError("--touch-policy chooses guarded moves of the hand: use it with "
                              "--protocol hand or live")
         config.update(touch_policy=touch_policy)
+    free_space = bool(getattr(args, "free_space", False))
+    if free_space:
+        if protocol not in ("hand", "live"):
+            raise InputError("--free-space carves where the hand swept: use it with "
+                             "--protocol hand or live")
+        config.update(free_space=True)
     if lift and min(n_lifts, n_execute) != 1:   # and those from before --lifts, one lift each
         config.update(n_lifts=min(n_lifts, n_execute))
     ranking = getattr(args, "ranking", None)
@@ -819,7 +832,7 @@ def run_cli(args) -> int:
                              protocol=protocol, moves=moves, engine=engine,
                              workers=workers, address=address, n_lifts=n_lifts,
                              ranking=ranking, setup=setup, touch_policy=touch_policy,
-                             method_options=method_options)
+                             method_options=method_options, free_space=free_space)
     if not result["cases"]:
         save.finish()
         raise InputError(f"no view of the {len(objects)} meshes in {args.meshes} passed the "
