@@ -143,12 +143,12 @@ def test_free_space_carves_only_the_touch_network_and_is_recorded(tmp_path, caps
     plain, carved = tmp_path / "plain.json", tmp_path / "carved.json"
     for out, extra in ((plain, []), (carved, ["--free-space"])):
         assert main(["evaluate", "--meshes", str(d), "--views", "1", "--protocol", "hand",
-                     "--methods", "cnn,depth-cnn", "--out", str(out)] + extra) == 0
+                     "--methods", "cnn,partial", "--out", str(out)] + extra) == 0
     a, b = (json.loads(p.read_text()) for p in (plain, carved))
     assert "free_space" not in a["config"] and b["config"]["free_space"] is True
     before = {row["method"]: row for row in a["cases"]}
     after = {row["method"]: row for row in b["cases"]}
-    assert after["depth-cnn"]["jaccard_80"] == before["depth-cnn"]["jaccard_80"]
+    assert after["partial"]["jaccard_80"] == before["partial"]["jaccard_80"]
     assert after["cnn"]["jaccard_80"] != before["cnn"]["jaccard_80"]
     # the free space is the hand's: refused with Algorithm 1's touches, nothing written
     capsys.readouterr()
