@@ -21,14 +21,12 @@ import numpy as np
 
 from .. import io
 from ..errors import InputError
-from .base import SWEEP_METHODS, complete
+from .base import complete
 
 __all__ = ["run_cli", "report"]
 
 #: the methods that take a network (``--model``)
 NETWORK_METHODS = ("cnn", "depth-cnn")
-#: the network methods that take touches, and so the hand's sweeps that made them
-TOUCH_NETWORK_METHODS = SWEEP_METHODS
 
 
 def report(result, args, reading=None, mesh_checks: bool = True) -> dict:
@@ -208,46 +206,9 @@ def table_options(method: str, plane) -> dict:
     """The keywords of :func:`visuotactile.completion.complete` that bound a network
     method's surface by the table the object stands on (nothing of it inside the table);
     none for another method or without a table."""
-    return evidence_options(method, plane=plane)
-
-
-def evidence_options(method: str, plane=None, sweeps=(), options=None) -> dict:
-    """A method's keywords of :func:`visuotactile.completion.complete`, with the evidence
-    beyond the two clouds that bounds a network method's surface.
-
-    Parameters
-    ----------
-    method : str
-    plane : (4,) float, optional
-        The table the object stands on: nothing of it inside (network methods).
-    sweeps : sequence of HandSweep
-        What the guarded moves that made the touches swept, camera frame: nothing of the
-        object there (:mod:`visuotactile.sensing.free_space`; network methods that take
-        the touches, :data:`TOUCH_NETWORK_METHODS`, since the free space is part of the touch).
-    options : dict, optional
-        The method's other keywords (its ``surface_options`` are kept and added to).
-
-    Returns
-    -------
-    dict
-
-    Examples
-    --------
-    >>> evidence_options("cnn", plane=[0, 0, -1, 0.5], options={"symmetric": True})
-    {'symmetric': True, 'surface_options': {'support_plane': [0, 0, -1, 0.5]}}
-    >>> evidence_options("convex-hull", plane=[0, 0, -1, 0.5])
-    {}
-    """
-    out = dict(options or {})
-    surface = dict(out.get("surface_options") or {})
-    if plane is not None and method in NETWORK_METHODS:
-        surface["support_plane"] = plane
-    sweeps = [s for s in sweeps if s is not None]
-    if sweeps and method in TOUCH_NETWORK_METHODS:
-        surface["free_space"] = sweeps
-    if surface:
-        out["surface_options"] = surface
-    return out
+    if plane is None or method not in NETWORK_METHODS:
+        return {}
+    return {"surface_options": {"support_plane": plane}}
 
 
 def _cloud_from_image(image, intrinsics, args, source: str):

@@ -125,8 +125,8 @@ def evaluate_objects(objects, views: int = 3, seed: int = 0, methods=ALL_METHODS
         and ``touch_policy_tests`` (each policy against ``random``, paired per view).
     free_space : bool
         Hand touches: carve the ``cnn``'s surface where each guarded move's hand swept
-        before it touched (:func:`visuotactile.completion.command.evidence_options`), as a
-        robot that knows its own hand's path can.
+        before it touched (``complete(..., sweeps=)``), as a robot that knows its own
+        hand's path can.
 
     Returns
     -------
@@ -246,7 +246,7 @@ def _evaluate_object(oi, name, mesh, views, seed, sensing, levels, methods, meth
     called with the object's cases after each view.
     """
     from ..completion import complete
-    from ..completion.command import evidence_options
+    from ..completion.base import SWEEP_METHODS
     from ..simulation import ObjectScene
 
     policies = list(policies or [])
@@ -265,9 +265,9 @@ def _evaluate_object(oi, name, mesh, views, seed, sensing, levels, methods, meth
                     cases.append(done[key])
                     continue
                 touches = None if method == "depth-cnn" else grid_touches(view)
-                c = complete(obs.depth, touches, method=method,
-                             **evidence_options(method, sweeps=obs.free_space() if free_space
-                                                else (), options=method_options.get(method)))
+                sweeps = obs.free_space() if free_space and method in SWEEP_METHODS else None
+                c = complete(obs.depth, touches, method=method, sweeps=sweeps,
+                             **method_options.get(method, {}))
                 if k == 0:
                     first[method] = c
                 row = {"mesh": name, "view": view.view, "method": method, "split": split}

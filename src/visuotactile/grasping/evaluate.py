@@ -478,7 +478,7 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
         recorded in the result's config.
     free_space : bool
         Hand protocols: carve the ``cnn``'s surface where each guarded move's hand swept
-        before it touched (:func:`visuotactile.completion.command.evidence_options`).
+        before it touched (``complete(..., sweeps=)``).
 
     Returns
     -------
@@ -661,7 +661,8 @@ def _grasp_object(oi, name, mesh, views, seed, sensing, methods, n_execute, n_di
     """The cases of every view and method of one object (a task of :func:`evaluate_grasps`,
     whose arguments these are); ``on_view`` is called with them after each view."""
     from ..completion import complete
-    from ..completion.command import evidence_options
+    from ..completion.base import SWEEP_METHODS
+    from ..completion.command import table_options
     from ..simulation import ObjectScene, grid_touches, simulate_views
     from .mass import object_mass
     from .table import plane_from_camera_pose, table_slab
@@ -710,11 +711,11 @@ def _grasp_object(oi, name, mesh, views, seed, sensing, methods, n_execute, n_di
             else:
                 # the networks know the table, as 'grasp plan --table auto' tells them: nothing
                 # of the object lies inside it
-                options = evidence_options(
-                    method, plane=table, sweeps=obs.free_space() if free_space else (),
-                    options=(method_options or {}).get(method))
+                options = {**(method_options or {}).get(method, {}),
+                           **table_options(method, table)}
+                sweeps = obs.free_space() if free_space and method in SWEEP_METHODS else None
                 t0 = time.perf_counter()
-                c = complete(obs.depth, touches, method=method, **options)
+                c = complete(obs.depth, touches, method=method, sweeps=sweeps, **options)
                 elapsed = time.perf_counter() - t0
                 if touch_policy not in (None, "random") and method != "depth-cnn" \
                         and c.probabilities is not None:

@@ -23,7 +23,9 @@ of primitives, and the distance to a parallelogram is a few lines of algebra.
 """
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -122,9 +124,6 @@ def read_sweeps(path) -> list:
     InputError
         A missing or unreadable file, or entries that are not sweeps (which one, and why).
     """
-    import json
-    from pathlib import Path
-
     p = Path(path)
     try:
         data = json.loads(p.read_text())
