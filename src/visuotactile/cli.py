@@ -501,10 +501,13 @@ def _add_explore(sub) -> None:
                    help="the method's weights instead of the shipped ones")
     p.add_argument("--protocol", choices=["hand", "live"], default="live",
                    help="sensing of the view: exact depth (hand) or Kinect noise (live, default)")
-    p.add_argument("--candidates", type=int, default=64,
-                   help="candidate moves weighed per touch (default 64)")
+    p.add_argument("--candidates", type=int, default=None,
+                   help="candidate moves weighed per touch (default: "
+                        "visuotactile.sensing.active.N_CANDIDATES)")
     p.add_argument("--contact-error", type=float, default=0.003, metavar="METRES",
                    help="the hand's contact-localisation error, per axis (default 0.003)")
+    p.add_argument("--free-space", action="store_true",
+                   help="give each completion the volume the hand swept so far (cnn)")
     p.add_argument("--setup", choices=["floating", "tabletop"], default="floating",
                    help="floating: the paper's view, the object 1 m in front of a level camera "
                         "(default); tabletop: the object standing on a table, a camera looking "

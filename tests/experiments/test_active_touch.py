@@ -39,6 +39,32 @@ def test_zero_moves_is_the_depth_only_path_and_a_move_touches_the_truth(box_view
     assert not np.array_equal(steps[1].completion.probabilities, depth_only.probabilities)
 
 
+def test_the_loop_records_what_the_moves_swept_and_carves_with_free_space(box_view):
+    from visuotactile.sensing.free_space import free_space_distance
+
+    scene, view = box_view
+    plain = explore_view(view, scene, "candidates", 2, contact_error=0.0, n_candidates=8)
+    carved = explore_view(view, scene, "candidates", 2, contact_error=0.0, n_candidates=8,
+                          free_space=True)
+    # the same moves either way (the seeds do not depend on the completion's carving at
+    # the first move), each recorded with the volume its hand swept, camera frame
+    assert [len(s.sweeps) for s in plain] == [0, 1, 2]
+    first = plain[1].sweeps[0]
+    np.testing.assert_allclose(first.start, plain[1].move.start)
+    np.testing.assert_allclose(first.stop[:3, 3], plain[1].palm_pose[:3, 3])
+    # the swept volume lies outside the true box (the hand only touched it)
+    inside = trimesh.sample.volume_mesh(view.truth_mesh, 400)
+    assert (free_space_distance([first], inside, margin=0.0) > -1e-3).all()
+    # carving touches only the surface: same contacts, another mesh
+    np.testing.assert_array_equal(carved[1].contacts, plain[1].contacts)
+    volumes = [[s.completion.mesh.volume for s in run[1:]] for run in (plain, carved)]
+    assert all(c <= 1.001 * p for p, c in zip(*volumes))
+    assert min(p - c for p, c in zip(*volumes)) > 0
+    # the random policy's sweeps are the view's own
+    rnd = explore_view(view, scene, "random", 2)
+    assert len(rnd[2].sweeps) == len(view.observation.free_space())
+
+
 @pytest.mark.slow
 def test_random_takes_the_views_own_moves(box_view):
     scene, view = box_view

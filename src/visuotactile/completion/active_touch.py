@@ -13,7 +13,10 @@ One simulated view (:mod:`visuotactile.simulation`) is explored move by move:
    candidate (of a seeded subsample, plus the random move) whose contacts raise the true
    40^3 Jaccard most (greedy; an upper bound for reports, never a default);
 3. the move is executed on the true mesh (:func:`visuotactile.sensing.guarded_touch.execute_move`)
-   and its contacts, displaced by the protocol's contact-localisation error, are added.
+   and its contacts, displaced by the protocol's contact-localisation error, are added,
+   with the volume the hand swept (:class:`visuotactile.sensing.free_space.HandSweep`),
+   which ``free_space=True`` gives the completion too, as a robot that knows its own
+   moves would (``complete(..., sweeps=)``).
 
 ``visuotactile explore`` runs it on one object and writes every step
 (:mod:`visuotactile.experiments.explore`); ``visuotactile evaluate --touch-policy`` runs it
@@ -67,6 +70,9 @@ class TouchStep:
         The closed fingers.
     choose_s : float
         Seconds spent choosing the move (candidates and scores; the oracle's re-completions).
+    sweeps : tuple of HandSweep
+        What every move so far swept, camera frame, in order (a move that never started
+        clear of the object swept nothing and is left out).
     """
 
     moves: int
@@ -78,6 +84,7 @@ class TouchStep:
     palm_pose: Optional[np.ndarray] = None
     config: object = None
     choose_s: float = 0.0
+    sweeps: tuple = ()
 
 
 def check_moves(k) -> int:
@@ -91,12 +98,12 @@ def check_moves(k) -> int:
     return k_int
 
 
-def _complete(view, tactile, method, options):
+def _complete(view, tactile, method, options, sweeps=None):
     from ..completion import complete
 
     touches = points_in_grid(view.grid, tactile)
     return complete(view.observation.depth, touches if len(touches) else None, method=method,
-                    **options)
+                    sweeps=list(sweeps) if sweeps else None, **options)
 
 
 def _obstacles(view, scene):
@@ -109,7 +116,8 @@ def _obstacles(view, scene):
 
 def _execute(view, scene, move: GuardedMove, rng, contact_error: float, joint_step=None,
              obstacles=None):
-    """Execute a camera-frame move on the true object: contacts (camera frame), result."""
+    """Execute a camera-frame move on the true object: contacts, palm pose, closed
+    joints and what it swept (None if it never started), all in the camera frame."""
     T = np.asarray(view.observation.object_to_camera, dtype=np.float64)
     inv = np.linalg.inv(T)
     kwargs = {} if joint_step is None else {"joint_step": joint_step}
@@ -118,7 +126,8 @@ def _execute(view, scene, move: GuardedMove, rng, contact_error: float, joint_st
     if contact_error > 0 and len(pts):
         pts = pts + rng.normal(0.0, contact_error, size=pts.shape)
     palm = None if res.palm_pose is None else T @ res.palm_pose
-    return pts, palm, res.config
+    sweep = res.sweep(move.spread)
+    return pts, palm, res.config, None if sweep is None else sweep.transformed(T)
 
 
 def _jaccard40(completion, view) -> float:
@@ -135,7 +144,7 @@ def explore_view(view, scene, policy: str, n_moves: int, method: str = "cnn",
                  method_options: Optional[dict] = None, n_candidates: int = N_CANDIDATES,
                  seed=0, contact_error: float = 0.003,
                  oracle_candidates: int = ORACLE_CANDIDATES, first=None,
-                 score_options: Optional[dict] = None) -> list:
+                 score_options: Optional[dict] = None, free_space: bool = False) -> list:
     """Explore one simulated view with ``n_moves`` guarded moves chosen by a policy.
 
     Parameters
@@ -168,6 +177,10 @@ def explore_view(view, scene, policy: str, n_moves: int, method: str = "cnn",
     score_options : dict, optional
         Keywords of :func:`visuotactile.sensing.active.score_moves` for ``uncertainty``
         (``score_kind``, ``lookahead``, ``fingers``).
+    free_space : bool
+        Give every completion after the first the volumes the moves so far swept
+        (``complete(..., sweeps=)``; a move that missed carves too).  Only for the methods
+        that take them (:data:`visuotactile.completion.base.SWEEP_METHODS`).
 
     Returns
     -------
@@ -179,9 +192,13 @@ def explore_view(view, scene, policy: str, n_moves: int, method: str = "cnn",
     if int(n_candidates) < 1:
         raise InputError(f"need at least one candidate move; got {n_candidates}")
     options = dict(method_options or {})
+    from .base import SWEEP_METHODS
+
+    carve = bool(free_space) and method in SWEEP_METHODS
     rng = np.random.default_rng([int(seed), int(view.view), _POLICY_CODE[policy], 0xAC7])
     completion = first if first is not None else _complete(view, np.zeros((0, 3)), method, options)
     tactile = np.zeros((0, 3))
+    swept = ()
     steps = [TouchStep(0, completion, tactile)]
     obs = view.observation
     # on a table, candidates stay above it and the hand stops on it, as the view's own
@@ -190,11 +207,12 @@ def explore_view(view, scene, policy: str, n_moves: int, method: str = "cnn",
     stops = _obstacles(view, scene) if policy != "random" and n_moves else None
     for k in range(n_moves):
         t0 = time.perf_counter()
-        move, score, palm, config = None, None, None, None
+        move, score, palm, config, sweep = None, None, None, None, None
         random_pts = obs.tactile[view.touch_moves == k]
+        random_sweep = obs.sweeps[k] if k < len(obs.sweeps) else None
         cand_seed = np.random.default_rng([int(seed), int(view.view), 0xAC7, k])
         if policy == "random":
-            new = random_pts
+            new, sweep = random_pts, random_sweep
         elif policy in ("uncertainty", "candidates"):
             if policy == "uncertainty" and completion.probabilities is None:
                 raise InputError(f"the uncertainty policy needs a method with occupancy "
@@ -205,8 +223,8 @@ def explore_view(view, scene, policy: str, n_moves: int, method: str = "cnn",
             move = moves[i]
             score = None if scores is None else float(scores.score[i])
             chosen_s = time.perf_counter() - t0
-            new, palm, config = _execute(view, scene, move, rng, contact_error,
-                                         obstacles=stops)
+            new, palm, config, sweep = _execute(view, scene, move, rng, contact_error,
+                                                obstacles=stops)
         else:
             moves = candidate_moves(completion, n_candidates, seed=cand_seed, table=table)
             pick = rng.choice(len(moves), size=min(int(oracle_candidates), len(moves)),
@@ -216,22 +234,32 @@ def explore_view(view, scene, policy: str, n_moves: int, method: str = "cnn",
                          for i in pick]
             # the random policy's own next move is a candidate too: the oracle is never
             # worse than random at the first move
-            options_k.append((None, random_pts, None, None))
+            options_k.append((None, random_pts, None, None, random_sweep))
             best = None
-            for cand, pts, p_pose, cfg in options_k:
-                c = _complete(view, np.vstack([tactile, pts]), method, options) if len(pts) else completion
+            for cand, pts, p_pose, cfg, sw in options_k:
+                more = swept + ((sw,) if sw is not None and carve else ())
+                if len(pts) or len(more) > len(swept):
+                    c = _complete(view, np.vstack([tactile, pts]), method, options,
+                                  more if carve else None)
+                else:
+                    c = completion
                 j = _jaccard40(c, view)
                 if best is None or j > best[0]:
-                    best = (j, cand, pts, p_pose, cfg, c)
-            score, move, new, palm, config, chosen = best
+                    best = (j, cand, pts, p_pose, cfg, sw, c)
+            score, move, new, palm, config, sweep, chosen = best
             chosen_s = time.perf_counter() - t0
         if policy == "random":
             chosen_s = 0.0
         tactile = np.vstack([tactile, new])
+        carved = carve and sweep is not None
+        if sweep is not None:
+            swept = swept + (sweep,)
         if policy == "oracle":
             completion = chosen
-        elif len(new):
-            completion = _complete(view, tactile, method, options)
+        elif len(new) or carved:
+            # a move that missed still tells a completion that takes sweeps where the
+            # object is not
+            completion = _complete(view, tactile, method, options, swept if carve else None)
         steps.append(TouchStep(k + 1, completion, tactile, move, np.asarray(new).reshape(-1, 3),
-                               score, palm, config, chosen_s))
+                               score, palm, config, chosen_s, swept))
     return steps

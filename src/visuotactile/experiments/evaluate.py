@@ -284,7 +284,7 @@ def _evaluate_object(oi, name, mesh, views, seed, sensing, levels, methods, meth
             if policy == "random":
                 continue
             cases.extend(_policy_cases(full, scene, policy, levels, methods, method_options,
-                                       done, split, seed, sensing, first))
+                                       done, split, seed, sensing, first, free_space))
         if on_view is not None:
             on_view(cases)
     if "random" not in policies and policies:
@@ -314,8 +314,10 @@ def _check_policies(policies, touch: str) -> list:
 
 
 def _policy_cases(full, scene, policy, levels, methods, method_options, done, split, seed,
-                  sensing, first) -> list:
-    """The cases of one view explored move by move by a non-random policy."""
+                  sensing, first, free_space: bool = False) -> list:
+    """The cases of one view explored move by move by a non-random policy (with
+    ``free_space``, each completion also gets what the moves so far swept, as the random
+    policy's cases do)."""
     from ..completion.active_touch import explore_view
 
     rows = []
@@ -334,7 +336,8 @@ def _policy_cases(full, scene, policy, levels, methods, method_options, done, sp
             continue
         steps = explore_view(full, scene, policy, max(levels), method=method,
                              method_options=method_options.get(method, {}), seed=seed,
-                             contact_error=sensing.contact_error, first=first[method])
+                             contact_error=sensing.contact_error, first=first[method],
+                             free_space=free_space)
         for k in levels:
             s = steps[k]
             row = {"mesh": full.name, "view": full.view, "method": method, "split": split,

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..sensing.active import check_policy
+from ..sensing.active import N_CANDIDATES, check_policy
 from ..completion.active_touch import check_moves, explore_view
 
 __all__ = ["explore_paths", "run_cli"]
@@ -92,6 +92,8 @@ def run_cli(args) -> int:
 
     policy = check_policy(args.policy)
     k = check_moves(args.moves)
+    if args.candidates is None:
+        args.candidates = N_CANDIDATES
     if args.candidates < 1:
         raise InputError(f"--candidates must be at least 1; got {args.candidates}")
     if args.method not in ("cnn",) and policy == "uncertainty" and not args.model:
@@ -130,8 +132,9 @@ def run_cli(args) -> int:
     options.update(table_options(args.method, view.table))
     t0 = time.perf_counter()
     steps = explore_view(view, scene, policy, k, method=args.method, method_options=options,
-                         n_candidates=args.candidates, seed=args.seed,
-                         contact_error=args.contact_error)
+                         n_candidates=args.candidates,
+                         seed=args.seed, contact_error=args.contact_error,
+                         free_space=bool(getattr(args, "free_space", False)))
     rows = []
     out.mkdir(parents=True, exist_ok=True)
     panels = [Panel("depth", (cloud_layer("depth cloud", view.observation.depth, COLORS["depth"]),))]
@@ -170,6 +173,7 @@ def run_cli(args) -> int:
     record = {"config": {"mesh": str(mesh_path), "policy": policy, "moves": k,
                          "method": args.method, "model": args.model, "protocol": args.protocol,
                          "candidates": args.candidates, "contact_error": args.contact_error,
+                         "free_space": bool(getattr(args, "free_space", False)),
                          "seed": args.seed, "view": view.view, "setup": setup,
                          "table": None if view.table is None else view.table.tolist(),
                          "wall_s": time.perf_counter() - t0},

@@ -720,7 +720,7 @@ def _grasp_object(oi, name, mesh, views, seed, sensing, methods, n_execute, n_di
                 if touch_policy not in (None, "random") and method != "depth-cnn" \
                         and c.probabilities is not None:
                     c, touches, policy = _explored(view, scene, touch_policy, sensing, method,
-                                                   seed, options)
+                                                   seed, options, free_space)
                 shape, elapsed = c.mesh, float(c.timings.get("total", elapsed))
             row = {"mesh": name, "view": view.view, "method": method, "split": split,
                    "time_s": elapsed, "mass_kg": mass, "mass_source": mass_source}
@@ -739,14 +739,17 @@ def _grasp_object(oi, name, mesh, views, seed, sensing, methods, n_execute, n_di
     return cases
 
 
-def _explored(view, scene, policy, sensing, method, seed, options=None) -> tuple:
+def _explored(view, scene, policy, sensing, method, seed, options=None,
+              free_space: bool = False) -> tuple:
     """The completion after the view's guarded moves, chosen by ``policy`` and made on the
     true object (:func:`visuotactile.completion.active_touch.explore_view`; ``options`` are
-    the method's): the completion, its contacts and the policy."""
+    the method's; ``free_space`` gives it what the moves swept): the completion, its
+    contacts and the policy."""
     from ..completion.active_touch import explore_view
 
     last = explore_view(view, scene, policy, sensing.moves[1], method=method, seed=seed,
-                        contact_error=sensing.contact_error, method_options=options)[-1]
+                        contact_error=sensing.contact_error, method_options=options,
+                        free_space=free_space)[-1]
     return last.completion, last.tactile, policy
 
 

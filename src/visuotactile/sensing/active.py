@@ -202,7 +202,7 @@ def candidate_moves(completion=None, n: int = N_CANDIDATES, seed=0, camera_posit
     frames = _palm_frames(d, roll)                               # (n, 3, 3)
     # the completion's extent across each approach: its hull's vertices suffice
     rel = _hull_points(pts) - center
-    x = np.einsum("pk,nkj->npj", rel, frames[:, :, :2])         # (n, P, 2)
+    x = np.matmul(rel, frames[:, :, :2])                         # (n, P, 2)
     half = 0.5 * (x.max(axis=1) - x.min(axis=1))
     mid = 0.5 * (x.max(axis=1) + x.min(axis=1))
     ab = SPREAD_FRACTION * (2.0 * draws[:, 2:4] - 1.0)
@@ -279,12 +279,26 @@ def hand_sample_points(spread, spacing: float, hand: BarrettHand = BarrettHand()
     out = np.empty((len(spreads), len(palm) + 3 * nf, 3))
     out[:, :len(palm)] = palm
     lift = beta[:, None] * np.array([0.0, 0.0, 1.0])
+    joint, u = _finger_bases(spreads, hand)
     for f in range(3):
-        base = np.stack([np.concatenate(hand.finger_base(f, sp)) for sp in spreads])
-        joint, u = base[:, :3], base[:, 3:]
         out[:, len(palm) + f * nf:len(palm) + (f + 1) * nf] = (
-            joint[:, None] + alpha[None, :, None] * u[:, None] + lift[None])
+            joint[:, f, None] + alpha[None, :, None] * u[:, f, None] + lift[None])
     return out[0] if np.ndim(spread) == 0 else out
+
+
+def _finger_bases(spreads: np.ndarray, hand: BarrettHand) -> tuple:
+    """Each finger's proximal joint and outward direction, palm frame, for many spreads at
+    once: two (C, 3, 3) arrays, :meth:`BarrettHand.finger_base` vectorised (fingers 1 and
+    2 turn with the spread, finger 3 does not)."""
+    joint = np.empty((len(spreads), 3, 3))
+    u = np.empty((len(spreads), 3, 3))
+    sn, cs = np.sin(spreads), np.cos(spreads)
+    for f, sign in ((0, 1.0), (1, -1.0)):
+        u[:, f] = np.column_stack([sign * sn, cs, np.zeros_like(sn)])
+        joint[:, f] = (np.array([sign * hand.spread_offset, 0.0, hand.joint_height])
+                       + hand.spread_link * u[:, f])
+    joint[:, 2], u[:, 2] = hand.finger_base(2, 0.0)
+    return joint, u
 
 
 def finger_closing_points(spread, spacing: float, step: float = FINGER_STEP,
@@ -315,16 +329,7 @@ def finger_closing_points(spread, spacing: float, step: float = FINGER_STEP,
     b = a + np.minimum(a * hand.coupling, hand.distal_limits[1]) + hand.distal_rest
     t1 = np.linspace(0.0, 1.0, int(np.ceil(hand.proximal_link / spacing)) + 1)
     t2 = np.linspace(0.0, 1.0, int(np.ceil(hand.distal_link / spacing)) + 1)[1:]
-    # each finger's proximal joint and outward direction, (C, 3, 3): BarrettHand.finger_base
-    # for all spreads at once (fingers 1 and 2 turn with the spread, finger 3 does not)
-    joint = np.empty((len(spreads), 3, 3))
-    u = np.empty((len(spreads), 3, 3))
-    sn, cs = np.sin(spreads), np.cos(spreads)
-    for f, sign in ((0, 1.0), (1, -1.0)):
-        u[:, f] = np.column_stack([sign * sn, cs, np.zeros_like(sn)])
-        joint[:, f] = (np.array([sign * hand.spread_offset, 0.0, hand.joint_height])
-                       + hand.spread_link * u[:, f])
-    joint[:, 2], u[:, 2] = hand.finger_base(2, 0.0)
+    joint, u = _finger_bases(spreads, hand)                                # (C, 3, 3) each
     z = np.array([0.0, 0.0, 1.0])
     # a link's direction at closing step k: cos(angle) * outward + sin(angle) * z
     d1 = np.cos(a)[None, None, :, None] * u[:, :, None] + np.sin(a)[None, None, :, None] * z
@@ -482,7 +487,8 @@ def score_moves(moves, completion=None, *, grid=None, probabilities=None, uncert
     local = hand_sample_points(np.array([m.spread for m in moves]), spacing, hand)
     R = np.stack([m.start[:3, :3] for m in moves])
     t = np.stack([m.start[:3, 3] for m in moves])
-    starts = np.einsum("cmk,cjk->cmj", local, R) + t[:, None, :]     # (C, M, 3) metres
+    # rotate each candidate's points (batched matmul: several times faster than einsum)
+    starts = np.matmul(local, R.transpose(0, 2, 1)) + t[:, None, :]  # (C, M, 3) metres
     dirs = np.stack([m.direction for m in moves])               # (C, 3)
     travel = max(float(m.travel) for m in moves)
     n_steps = int(np.ceil(travel / vs)) + 1
@@ -526,14 +532,18 @@ def score_moves(moves, completion=None, *, grid=None, probabilities=None, uncert
         after = before + logq
         # where contact first becomes more likely than not: the expected landing
         lands = (after < _LOG_HALF) & np.isnan(landing[alive, 0])[:, None]
-        for row in np.flatnonzero(lands.any(axis=1)):
-            js = int(np.argmax(lands[row]))
-            c = alive[row]
-            w = 1.0 - np.exp(logq_flat[flat[row, :, js]])
-            if w.sum() > 0:
-                pos = starts[c] + float(j[js]) * vs * dirs[c]
-                landing[c] = (w[:, None] * pos).sum(axis=0) / w.sum()
-                land_step[c] = float(j[js])
+        rows = np.flatnonzero(lands.any(axis=1))
+        if len(rows):
+            # every move landing in this chunk at once: the hand's points weighted by their
+            # chance of contact at the landing step
+            js = np.argmax(lands[rows], axis=1)
+            c = alive[rows]
+            w = 1.0 - np.exp(logq_flat[flat[rows, :, js]])                  # (R, M)
+            ws = w.sum(axis=1)
+            ok = ws > 0
+            pos = starts[c] + (j[js].astype(np.float64) * vs)[:, None, None] * dirs[c][:, None, :]
+            landing[c[ok]] = ((w[:, :, None] * pos).sum(axis=1)[ok] / ws[ok, None])
+            land_step[c[ok]] = j[js[ok]]
         cum[alive] = after[:, -1]
         alive = alive[cum[alive] > _LOG_STOPPED]
         if len(alive) == 0:
@@ -559,7 +569,9 @@ def _finger_scores(moves, advance, grid, logq_flat, value_flat, spacing, hand) -
                                   hand)                                   # (C, 3, A, P, 3)
     R = np.stack([m.start[:3, :3] for m in moves])
     t = np.stack([m.start[:3, 3] + a * m.direction for m, a in zip(moves, advance)])
-    pts = np.einsum("cfapk,cjk->cfapj", local, R) + t[:, None, None, None, :]
+    C = len(moves)
+    pts = (np.matmul(local.reshape(C, -1, 3), R.transpose(0, 2, 1)).reshape(local.shape)
+           + t[:, None, None, None, :])
     v = np.clip(np.floor((pts - grid.origin) / grid.voxel_size + 1.0), 0, dim + 1).astype(np.int64)
     flat = (v[..., 0] * (dim + 2) + v[..., 1]) * (dim + 2) + v[..., 2]
     logq = logq_flat[flat].sum(axis=-1)                                   # (C, 3, A)
