@@ -24,6 +24,8 @@ import statistics
 import time
 from pathlib import Path
 
+from page import Page
+
 ROOT = Path(__file__).resolve().parents[1]
 #: fixed holdout meshes: a can, a box, a fruit, a flat tool
 MESHES = ("002_master_chef_can", "008_pudding_box", "016_pear", "030_fork")
@@ -69,11 +71,8 @@ def main(argv=None) -> dict:
                 score_moves(moves, c)
                 choose[n].append(time.perf_counter() - t0)
     load = (load_before, os.getloadavg()[1])
-    lines = []
-
-    def say(text=""):
-        print(text, flush=True)
-        lines.append(text)
+    page = Page()
+    say = page.say
 
     med = {n: 1000 * statistics.median(t) for n, t in choose.items()}
     say(f"choosing the next guarded move on {len(completions)} cnn completions "
@@ -93,11 +92,8 @@ def main(argv=None) -> dict:
     say(f"(python benchmarks/bench_active.py, {datetime.date.today()}, load average "
         f"{load[0]:.1f} before and {load[1]:.1f} after (5 min))")
     if args.out:
-        text = ("# Active touch: choosing the next guarded move\n\n"
-                f"Printed by `python benchmarks/bench_active.py --out {args.out}` "
-                "(also run by `make bench`).\n\n" + "\n".join(lines) + "\n")
-        from visuotactile.io import write_text_atomic
-        write_text_atomic(args.out, text)
+        page.write(args.out, "Active touch: choosing the next guarded move",
+                   f"python benchmarks/bench_active.py --out {args.out}")
     return {"median_ms": med, "baseline_ms": 1000 * statistics.median(base)}
 
 

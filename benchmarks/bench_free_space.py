@@ -20,6 +20,8 @@ import statistics
 import time
 from pathlib import Path
 
+from page import Page
+
 ROOT = Path(__file__).resolve().parents[1]
 #: fixed holdout meshes: a can, a box, a fruit, a flat tool
 MESHES = ("002_master_chef_can", "008_pudding_box", "016_pear", "030_fork")
@@ -58,11 +60,8 @@ def main(argv=None) -> dict:
             complete(depth, touches, method="cnn", sweeps=sweeps)
             carved.append(time.perf_counter() - t0)
     load = (load_before, os.getloadavg()[1])
-    lines = []
-
-    def say(text=""):
-        print(text, flush=True)
-        lines.append(text)
+    page = Page()
+    say = page.say
 
     med_plain, med_carved = (1000 * statistics.median(t) for t in (plain, carved))
     extra = [1000 * (b - a) for a, b in zip(plain, carved)]
@@ -79,11 +78,8 @@ def main(argv=None) -> dict:
     say(f"(python benchmarks/bench_free_space.py, {datetime.date.today()}, load average "
         f"{load[0]:.1f} before and {load[1]:.1f} after (5 min))")
     if args.out:
-        text = ("# Carving the hand's free space: its cost\n\n"
-                f"Printed by `python benchmarks/bench_free_space.py --out {args.out}` "
-                "(also run by `make bench`).\n\n" + "\n".join(lines) + "\n")
-        from visuotactile.io import write_text_atomic
-        write_text_atomic(args.out, text)
+        page.write(args.out, "Carving the hand's free space: its cost",
+                   f"python benchmarks/bench_free_space.py --out {args.out}")
     return {"plain_ms": med_plain, "carved_ms": med_carved,
             "extra_ms": statistics.median(extra)}
 

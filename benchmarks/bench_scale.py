@@ -36,6 +36,8 @@ import h5py
 import visuotactile.dataset.build as build
 from visuotactile.dataset.build import BuildConfig, build_dataset, mesh_specs
 
+from page import Page
+
 ROOT = Path(__file__).resolve().parents[1]
 #: a fixed small set spanning the YCB shapes: a box, a can, a fruit, a bottle, a flat
 #: tool and a cup
@@ -105,11 +107,8 @@ def main(argv=None) -> dict:
     engines = {"local, 1 worker": dict(engine="local", workers=1),
                "local, 2 workers": dict(engine="local", workers=2),
                "ray, 2 CPUs": dict(engine="ray")}
-    lines = []
-
-    def say(text=""):
-        print(text, flush=True)
-        lines.append(text)
+    page = Page()
+    say = page.say
 
     rates = {name: [] for name in engines}
     local = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
@@ -183,11 +182,10 @@ def main(argv=None) -> dict:
     say(f"(python benchmarks/bench_scale.py, {datetime.date.today()}, the 2-core development "
         f"machine, load average {load[0]:.1f} before and {load[1]:.1f} after (5 min))")
     if args.out:
-        head = ["# Dataset build at scale: the local and Ray engines", "",
-                "Printed by `python benchmarks/bench_scale.py --repeats "
-                f"{args.repeats} --out docs/results/benchmarks/scale.md` (also run by "
-                "`make bench` where Ray is installed).", ""]
-        Path(args.out).write_text("\n".join(head + lines) + "\n")
+        page.write(args.out, "Dataset build at scale: the local and Ray engines",
+                   f"python benchmarks/bench_scale.py --repeats {args.repeats} "
+                   "--out docs/results/benchmarks/scale.md",
+                   run_by="`make bench` where Ray is installed")
     return {"views_per_s_median": median, "ray_over_local2": ratio, "ray_start_s": ray_start_s,
             "ray_cold_views_per_s": ray_cold, "local_cold_views_per_s": local_cold,
             "assembly_s_per_view": assembly_s_per_view,

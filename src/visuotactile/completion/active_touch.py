@@ -237,10 +237,10 @@ def explore_view(view, scene, policy: str, n_moves: int, method: str = "cnn",
             options_k.append((None, random_pts, None, None, random_sweep))
             best = None
             for cand, pts, p_pose, cfg, sw in options_k:
-                more = swept + ((sw,) if sw is not None and carve else ())
-                if len(pts) or len(more) > len(swept):
+                adds = carve and sw is not None          # a miss carves too
+                if len(pts) or adds:
                     c = _complete(view, np.vstack([tactile, pts]), method, options,
-                                  more if carve else None)
+                                  swept + (sw,) if adds else swept if carve else None)
                 else:
                     c = completion
                 j = _jaccard40(c, view)
