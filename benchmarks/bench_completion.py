@@ -102,6 +102,9 @@ def main(argv=None) -> int:
                     help="also time the CNN methods averaged over the 8 mirror images")
     ap.add_argument("--bf16", action="store_true",
                     help="also time the CNN methods with the network in bfloat16")
+    ap.add_argument("--mix", type=float, default=None, metavar="W",
+                    help="also time cnn as the ensemble of the shipped depth + touch network "
+                         "(weight W) and the depth-only one (1 - W)")
     ap.add_argument("--out", type=Path, default=None, help="write the results as JSON")
     args = ap.parse_args(argv)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
@@ -121,6 +124,8 @@ def main(argv=None) -> int:
 
     nets = [m for m in methods if m in NETWORK_METHODS]
     runs = [(m, False, "fp32") for m in methods]
+    if args.mix is not None:
+        runs.append(("cnn+depth-cnn", False, "fp32"))
     if args.symmetric:
         runs += [(m, True, "fp32") for m in nets]
     if args.bf16 and nets:
@@ -134,7 +139,10 @@ def main(argv=None) -> int:
         runs += [(m, sym, "bf16") for sym in (False, True)[:1 + args.symmetric] for m in nets]
     for method, symmetric, precision in runs:
         options, note = {}, ""
-        if method in ("cnn", "depth-cnn"):
+        if method == "cnn+depth-cnn":
+            options["model"] = [("cnn", args.mix), ("depth-cnn", 1.0 - args.mix)]
+            note = f"shipped cnn x {args.mix:g} + depth-cnn x {1.0 - args.mix:g}"
+        elif method in ("cnn", "depth-cnn"):
             from visuotactile.errors import InputError
 
             try:
@@ -147,7 +155,7 @@ def main(argv=None) -> int:
         if precision != "fp32":
             options["precision"] = precision
         repeats = args.gpis_repeats if method == "gpis" else args.repeats
-        r = time_method(method, depth, touches, repeats, **options)
+        r = time_method(method.split("+")[0], depth, touches, repeats, **options)
         r["network"] = note or None
         row = method + ("+mirrors" if symmetric else "") + ("" if precision == "fp32" else "@bf16")
         results[row] = r

@@ -226,7 +226,8 @@ def _add_complete(sub) -> None:
                    help="cnn (the paper's), depth-cnn, partial, convex-hull or gpis (default cnn)")
     p.add_argument("--model", action="append", default=None, metavar="MODEL.pt",
                    help="the network (default: the shipped weights); repeat it to complete "
-                        "with the mean of several (an ensemble)")
+                        "with the mean of several (an ensemble), each weighted by an optional "
+                        "@WEIGHT suffix: --model cnn@0.7 --model depth-cnn@0.3")
     p.add_argument("--symmetric", action="store_true",
                    help="network methods: average the network over the grid's 8 mirror images "
                         "(more accurate, about 2x the network's time)")
@@ -304,7 +305,8 @@ def _add_scoring(sub) -> None:
                         "swept before it touched (a robot knows its hand's path)")
     p.add_argument("--model", action="append", default=[], metavar="METHOD=MODEL.pt",
                    help="complete a network method with these weights instead of the shipped "
-                        "ones, e.g. cnn=runs/cnn.pt (repeatable)")
+                        "ones, e.g. cnn=runs/cnn.pt (repeatable; several files for one method "
+                        "run their ensemble, each weighted by an optional @WEIGHT suffix)")
     p.add_argument("--symmetric", action="store_true",
                    help="network methods: average each network over the grid's 8 mirror "
                         "images, as 'complete --symmetric' (more accurate, about 2x the "
@@ -363,7 +365,8 @@ def _add_grasp(sub) -> None:
                         "(default 24)")
     g.add_argument("--model", action="append", default=[], metavar="METHOD=MODEL.pt",
                    help="plan on a network method completed with these weights instead of the "
-                        "shipped ones, e.g. cnn=runs/cnn.pt (repeatable)")
+                        "shipped ones, e.g. cnn=runs/cnn.pt (repeatable; several files for one "
+                        "method run their ensemble, each weighted by an optional @WEIGHT suffix)")
     g.add_argument("--symmetric", action="store_true",
                    help="network methods: average each network over the grid's 8 mirror "
                         "images (the confidence rankings then also weigh their spread)")

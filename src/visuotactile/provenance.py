@@ -47,16 +47,25 @@ def provenance(command: Optional[str], methods=(), models: Optional[dict] = None
     methods : sequence of str
         Its completion methods; the network ones (``cnn``, ``depth-cnn``) are hashed.
     models : dict, optional
-        Method -> checkpoint used instead of the shipped weights.
+        Method -> checkpoint used instead of the shipped weights, or a list of
+        ``[checkpoint, weight]`` pairs for an ensemble (each member is hashed, and the
+        record is a list of theirs, each with its ``weight``).
     """
     from .models.checkpoint import shipped_weights
+
+    def record(path) -> dict:
+        path = Path(path)
+        return {"path": str(path), "sha256": file_hash(path) if path.is_file() else None}
 
     weights = {}
     for m in methods:
         if m not in ("cnn", "depth-cnn"):
             continue
-        path = Path((models or {}).get(m) or shipped_weights(m))
-        weights[m] = {"path": str(path), "sha256": file_hash(path) if path.is_file() else None}
+        given = (models or {}).get(m)
+        if isinstance(given, (list, tuple)):
+            weights[m] = [dict(record(path), weight=float(w)) for path, w in given]
+        else:
+            weights[m] = record(given or shipped_weights(m))
     return {"command": command, "commit": _commit(), "weights": weights}
 
 
@@ -67,8 +76,12 @@ def stamp(prov: dict) -> str:
         parts.append(f"Made by `{prov['command']}`")
     if prov.get("commit"):
         parts.append(f"at commit {prov['commit']}")
-    w = ", ".join(f"{m} `{v['path'].split('/')[-1]}` sha256 {v['sha256']}"
-                  for m, v in prov.get("weights", {}).items())
+    def one(v) -> str:
+        return f"`{v['path'].split('/')[-1]}` sha256 {v['sha256']}"
+
+    w = ", ".join(f"{m} " + (" + ".join(f"{v['weight']:g} x {one(v)}" for v in given)
+                            if isinstance(given, list) else one(given))
+                  for m, given in prov.get("weights", {}).items())
     if w:
         parts.append(f"with the weights {w}")
     return (" ".join(parts) + ".\n") if parts else ""

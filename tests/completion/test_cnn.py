@@ -173,3 +173,21 @@ def test_the_completion_says_how_unsure_the_network_is(sphere_view):
     sym = complete(v.depth, v.tactile, method="cnn", symmetric=True)
     assert sym.mirror_spread.shape == (40, 40, 40) and sym.mirror_spread.max() > 0
     assert sym.mirror_spread[unsure].mean() > sym.mirror_spread[~unsure].mean()
+
+
+def test_the_shipped_touch_and_depth_networks_run_as_one_weighted_ensemble(sphere_view):
+    v = sphere_view
+    cnn._load.cache_clear()
+    touch = complete(v.depth, v.tactile, method="cnn")
+    depth = complete(v.depth, v.tactile, method="depth-cnn")
+    mixed = complete(v.depth, v.tactile, method="cnn", model=[("cnn", 0.7), ("depth-cnn", 0.3)])
+    np.testing.assert_allclose(mixed.probabilities,
+                               0.7 * touch.probabilities + 0.3 * depth.probabilities,
+                               atol=1e-5)
+    assert 0 < np.abs(touch.probabilities - depth.probabilities).max()
+    equal = cnn.resolve_model(["cnn", "depth-cnn"], "cnn")
+    assert equal.weights.tolist() == [0.5, 0.5] and equal.channels == "separate+offsets"
+    with pytest.raises(InputError, match="non-negative"):
+        cnn.resolve_model([("cnn", -1.0), ("depth-cnn", 1.0)], "cnn")
+    with pytest.raises(InputError, match="at least two networks"):
+        cnn.resolve_model(["cnn"], "cnn")

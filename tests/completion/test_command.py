@@ -7,6 +7,7 @@ import trimesh
 
 from conftest import DilateBehind
 from visuotactile.cli import main
+from visuotactile.errors import InputError
 
 
 @pytest.fixture()
@@ -57,10 +58,10 @@ def test_complete_with_a_network(tmp_path, clouds, capsys, monkeypatch, symmetri
 
 
 def test_complete_with_several_networks_uses_their_mean(tmp_path, clouds, capsys, monkeypatch):
-    from visuotactile.models import checkpoint
+    from visuotactile.completion import cnn
 
     nets = {"a.pt": DilateBehind(depth=12), "b.pt": DilateBehind(depth=2)}
-    monkeypatch.setattr(checkpoint, "load_model", lambda name, device="cpu": nets[name])
+    monkeypatch.setattr(cnn, "_load", lambda name, mtime: nets[name])
     out, rep = tmp_path / "mesh.ply", tmp_path / "r.json"
     rc, _, err = run(capsys, "--depth", clouds[0], "--tactile", clouds[1], "--model", "a.pt",
                      "--model", "b.pt", "--out", out, "--report", rep)
@@ -76,6 +77,13 @@ def test_complete_with_several_networks_uses_their_mean(tmp_path, clouds, capsys
                               model=nets[m]).mesh for m in ("a.pt", "b.pt"))
     got = trimesh.load(out)
     assert 1.2 * shallow.volume < got.volume < 0.8 * deep.volume
+    # weighted 0.8 / 0.2, the deeper network's fill alone passes 0.5: about its completion
+    heavy = tmp_path / "heavy.ply"
+    rc, _, err = run(capsys, "--depth", clouds[0], "--tactile", clouds[1], "--model", "a.pt@0.8",
+                     "--model", "b.pt@0.2", "--out", heavy)
+    assert rc == 0, err
+    assert trimesh.load(heavy).volume == pytest.approx(deep.volume, rel=0.05)
+    assert abs(trimesh.load(heavy).volume - deep.volume) < abs(got.volume - deep.volume) / 5
 
 
 def test_warnings_go_to_stderr(tmp_path, sphere_view, capsys):
@@ -180,3 +188,20 @@ def test_a_bad_page_name_is_refused_before_any_work(tmp_path, clouds, capsys):
     rc, _, err = run(capsys, *base, "--report", tmp_path / "p.html", "--html", tmp_path / "p.html")
     assert rc == 2 and "--html" in err and "is also --report" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["depth.npy", "touch.xyz"]
+
+
+def test_several_model_files_for_one_method_are_its_weighted_ensemble(tmp_path):
+    from visuotactile.completion.command import network_config, network_options
+
+    a, b = tmp_path / "a.pt", tmp_path / "b@home.pt"     # an @ without a number is the path's
+    a.write_bytes(b"x")
+    b.write_bytes(b"y")
+    assert network_options([f"cnn={a}"]) == {"cnn": {"model": str(a)}}
+    both = network_options([f"cnn={a}@0.7", f"cnn={b}@0.3", f"depth-cnn={b}"])
+    assert both == {"cnn": {"model": [[str(a), 0.7], [str(b), 0.3]]},
+                    "depth-cnn": {"model": str(b)}}
+    assert network_config(both)["models"]["cnn"] == [[str(a), 0.7], [str(b), 0.3]]
+    assert network_options([f"cnn={a}", f"cnn={b}"])["cnn"]["model"] == [[str(a), 1.0],
+                                                                          [str(b), 1.0]]
+    with pytest.raises(InputError, match="weight must be a non-negative number"):
+        network_options([f"cnn={a}@-1"])

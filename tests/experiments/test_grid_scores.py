@@ -83,12 +83,23 @@ def test_score_command_refuses_bad_input_without_writing(small_set, tmp_path, ca
     assert main(["score", "--model", "cnn", "--data", str(small_set), "--splits", "test",
                  "--out", str(out)]) == 2
     assert "unknown split(s) ['test']" in capsys.readouterr().err
-    assert main(["score", "--model", "cnn", "--model", "depth-cnn", "--data", str(small_set),
-                 "--out", str(out)]) == 2
-    assert "same inputs" in capsys.readouterr().err
     assert main(["score", "--model", "cnn", "--model", "cnn", "--data", str(small_set)]) == 2
     assert "names a network twice" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_the_touch_and_depth_networks_are_scored_with_their_ensemble(small_set, tmp_path):
+    # the depth-only network reads its own layout out of the touch network's input
+    out = tmp_path / "both.json"
+    assert main(["score", "--model", "cnn", "--model", "depth-cnn", "--data", str(small_set),
+                 "--splits", "train", "--out", str(out)]) == 0
+    scores = json.loads(out.read_text())["scores"]
+    text = json.dumps(scores)
+    assert "ensemble (mean)" in text and "depth-cnn" in text
+    # each member scores as it does alone, on inputs in its own layout
+    alone = view_jaccards("depth-cnn", small_set, "train")
+    _, mixed_depth, _ = ensemble_view_jaccards(["cnn", "depth-cnn"], small_set, "train")
+    np.testing.assert_allclose(mixed_depth, alone, atol=1e-6)
 
 
 def test_a_shipped_name_is_hashed_by_its_file(small_set, tmp_path):

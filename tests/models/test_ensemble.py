@@ -1,4 +1,5 @@
-"""Ensembles: the mean of their members, refused when the members read different inputs."""
+"""Ensembles: the mean of their members, each given its own input; refused when no member's
+input serves the others."""
 import numpy as np
 import pytest
 
@@ -23,13 +24,49 @@ def test_the_ensemble_is_the_mean_of_its_members():
     assert np.allclose(p, 0.55)
 
 
-def test_members_that_read_different_inputs_are_refused():
-    with pytest.raises(InputError, match="same inputs with the same channel layout"):
+class Reader(Constant):
+    """A stand-in network that remembers the input it was given."""
+
+    def predict_proba(self, x, batch_size=32, precision="fp32"):
+        self.seen = np.array(x)
+        return super().predict_proba(x)
+
+
+def test_a_depth_network_beside_a_touch_network_gets_its_own_input():
+    from visuotactile.models.inputs import make_input
+
+    depth = np.zeros((40, 40, 40), bool)
+    depth[20, 20, 10] = True
+    touch = np.zeros((40, 40, 40), bool)
+    touch[20, 20, 30] = True
+    off = np.zeros((3, 40, 40, 40), np.float32)
+    off[:, 20, 20, 10] = (0.1, -0.2, 0.3)
+    both = Reader(0.2, "depth+tactile", "separate+offsets")
+    alone = Reader(0.6, "depth", "offsets")
+    ens = Ensemble([alone, both])         # the order does not matter: both's input serves
+    assert (ens.input_mode, ens.channels, ens.in_channels) == ("depth+tactile",
+                                                               "separate+offsets", 5)
+    x = make_input(depth, touch, "depth+tactile", "separate+offsets", off)[None]
+    assert np.allclose(ens.predict_proba(x), 0.4)
+    assert np.array_equal(both.seen, x)
+    assert np.array_equal(alone.seen[0], make_input(depth, None, "depth", "offsets", off))
+    assert alone.seen[0, 0, 20, 20, 30] == 0           # the depth network never sees touches
+
+
+def test_members_whose_inputs_serve_no_other_are_refused():
+    with pytest.raises(InputError, match="no member's input carries"):
+        # a merged channel cannot be split back into depth and touch
         Ensemble([Constant(0.5), Constant(0.5, input_mode="depth")])
-    with pytest.raises(InputError, match="same inputs"):
-        Ensemble([Constant(0.5), Constant(0.5, channels="offsets")])
+    with pytest.raises(InputError, match="no member's input carries"):
+        # one lacks the offsets, the other depth and touch apart
+        Ensemble([Constant(0.5, channels="separate"), Constant(0.5, channels="offsets")])
+    with pytest.raises(InputError, match="no member's input carries"):
+        Ensemble([Constant(0.5, input_mode="depth"), Constant(0.5, input_mode="tactile")])
     with pytest.raises(InputError, match="at least two networks; got 1"):
         Ensemble([Constant(0.5)])
+    # the offsets layout holds the merged grid: a merged network is served by it
+    ens = Ensemble([Constant(0.5), Constant(0.5, channels="offsets")])
+    assert ens.channels == "offsets"
 
 
 def test_load_ensemble_reads_checkpoints(tmp_path):

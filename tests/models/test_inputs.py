@@ -67,3 +67,40 @@ def test_offsets_layout_is_the_merged_grid_and_the_depth_offsets():
         make_input(depth, touch, "depth+tactile", "offsets")
     with pytest.raises(InputError, match="offsets must have shape"):
         make_input(depth, touch, "depth+tactile", "offsets", depth_offsets=off[:2])
+
+
+LAYOUTS = [(m, c) for m in ("depth", "tactile", "depth+tactile")
+           for c in ("merged", "separate", "offsets", "separate+offsets")]
+
+
+def test_the_richest_layout_converts_to_every_other_exactly():
+    from visuotactile.models.inputs import convert_input
+
+    depth, touch = _grids()
+    off = np.random.default_rng(1).uniform(-0.5, 0.5, (3, 40, 40, 40)).astype(np.float32)
+    rich = ("depth+tactile", "separate+offsets")
+    x = make_input(depth, touch, *rich, depth_offsets=off)[None]
+    for mode, channels in LAYOUTS:
+        want = make_input(depth if mode != "tactile" else None,
+                          touch if mode != "depth" else None, mode, channels, off)
+        got = convert_input(x, rich, (mode, channels))
+        assert got.shape == (1,) + want.shape
+        np.testing.assert_array_equal(got[0], want, err_msg=f"{mode} {channels}")
+    assert convert_input(x, rich, rich) is x
+
+
+def test_a_conversion_that_needs_what_the_source_lacks_is_refused():
+    from visuotactile.models.inputs import convert_input
+
+    depth, touch = _grids()
+    merged = make_input(depth, touch, "depth+tactile", "merged")[None]
+    with pytest.raises(InputError, match="do not carry the depth"):
+        convert_input(merged, ("depth+tactile", "merged"), ("depth", "merged"))
+    with pytest.raises(InputError, match="depth offsets"):
+        convert_input(merged, ("depth+tactile", "merged"), ("depth+tactile", "offsets"))
+    alone = make_input(depth, None, "depth", "separate")[None]
+    with pytest.raises(InputError, match="do not carry the touch"):
+        # a depth-only input's touch channel is zeros, not touches
+        convert_input(alone, ("depth", "separate"), ("depth+tactile", "separate"))
+    with pytest.raises(InputError, match="shape"):
+        convert_input(merged[..., :20], ("depth+tactile", "merged"), ("depth+tactile", "separate"))

@@ -51,13 +51,16 @@ def _load(name_or_path: str, mtime_ns):
 
 
 def resolve_model(model, default: str):
-    """The network to run: an object with ``predict_proba``, a shipped name, or a path.
+    """The network to run: an object with ``predict_proba``, a shipped name, a path, or
+    several of them as an ensemble.
 
     Parameters
     ----------
-    model : object, str, Path or None
+    model : object, str, Path, list or None
         A network (anything with ``predict_proba``), a shipped name (``"cnn"``,
-        ``"depth-cnn"``) or a checkpoint path; None means ``default``.
+        ``"depth-cnn"``) or a checkpoint path; a list of them, or of ``(model, weight)``
+        pairs, is their weighted mean (:class:`visuotactile.models.ensemble.Ensemble`; a
+        depth + touch network and a depth-only one may be mixed); None means ``default``.
     default : str
         The shipped name used when ``model`` is None.
 
@@ -71,6 +74,15 @@ def resolve_model(model, default: str):
         model = default
     if hasattr(model, "predict_proba"):
         return model
+    if isinstance(model, (list, tuple)):
+        from ..models.ensemble import Ensemble
+
+        pairs = [m if isinstance(m, (list, tuple)) else (m, 1.0) for m in model]
+        if not all(len(p) == 2 for p in pairs):
+            raise InputError("an ensemble is a list of models or of (model, weight) pairs; "
+                             f"got {model!r}")
+        return Ensemble([resolve_model(m, default) for m, _ in pairs],
+                        weights=[float(w) for _, w in pairs])
     if not isinstance(model, (str, Path)):
         raise InputError(f"model must be a shipped name, a path or a network object; got "
                          f"{type(model).__name__}")

@@ -141,6 +141,21 @@ def scene_surface_options(seg) -> dict:
     return {"occluders": seg.occluders, "support_plane": seg.plane}
 
 
+def _weighted(spec: str):
+    """``PATH`` or ``PATH@WEIGHT`` -> (path, weight or None); an ``@`` not followed by a
+    number is part of the path."""
+    path, sep, tail = spec.rpartition("@")
+    if sep:
+        try:
+            weight = float(tail)
+        except ValueError:
+            return spec, None
+        if np.isfinite(weight) and weight >= 0:
+            return path, weight
+        raise InputError(f"--model weight must be a non-negative number; got {tail!r}")
+    return spec, None
+
+
 def network_options(models=(), symmetric: bool = False, methods=NETWORK_METHODS) -> dict:
     """The per-method keywords of :func:`visuotactile.completion.complete` that the
     experiments' ``--model METHOD=MODEL.pt`` and ``--symmetric`` ask for.
@@ -149,6 +164,10 @@ def network_options(models=(), symmetric: bool = False, methods=NETWORK_METHODS)
     ----------
     models : sequence of str
         ``METHOD=MODEL.pt`` items, METHOD a network method and MODEL.pt an existing file.
+        A method given several files runs their ensemble
+        (:class:`visuotactile.models.ensemble.Ensemble`), each weighted by an optional
+        ``@WEIGHT`` suffix (default 1; the weights are normalised), e.g.
+        ``cnn=cnn.pt@0.7 cnn=depth-cnn.pt@0.3``.
     symmetric : bool
         Average every network method of ``methods`` over the grid's 8 mirror images.
     methods : sequence of str
@@ -166,15 +185,24 @@ def network_options(models=(), symmetric: bool = False, methods=NETWORK_METHODS)
     >>> network_options(["cnn"])
     Traceback (most recent call last):
     ...
-    visuotactile.errors.InputError: --model takes METHOD=MODEL.pt with METHOD cnn or depth-cnn and an existing file; got 'cnn'
+    visuotactile.errors.InputError: --model takes METHOD=MODEL.pt[@WEIGHT] with METHOD cnn or depth-cnn and an existing file; got 'cnn'
     """
     options: dict = {}
+    given: dict = {}
     for item in models or ():
-        method, sep, path = str(item).partition("=")
+        method, sep, spec = str(item).partition("=")
+        path, weight = _weighted(spec)
         if not sep or method not in NETWORK_METHODS or not Path(path).is_file():
-            raise InputError(f"--model takes METHOD=MODEL.pt with METHOD "
+            raise InputError(f"--model takes METHOD=MODEL.pt[@WEIGHT] with METHOD "
                              f"{' or '.join(NETWORK_METHODS)} and an existing file; got {item!r}")
-        options.setdefault(method, {})["model"] = path
+        given.setdefault(method, []).append((path, weight))
+    for method, members in given.items():
+        # one file is the method's network; several are their (weighted) ensemble
+        if len(members) == 1 and members[0][1] is None:
+            options.setdefault(method, {})["model"] = members[0][0]
+        else:
+            options.setdefault(method, {})["model"] = [
+                [path, 1.0 if weight is None else weight] for path, weight in members]
     if symmetric:
         for method in methods:
             if method in NETWORK_METHODS:
@@ -394,8 +422,9 @@ def run_cli(args) -> int:
         tactile = reading.touches
     model = _model_arg(args.model)
     if isinstance(model, list):
-        from ..models.ensemble import load_ensemble
-        model = load_ensemble(model)
+        # several networks: their ensemble, each weighted by an optional @WEIGHT suffix
+        model = [(path, 1.0 if weight is None else weight)
+                 for path, weight in map(_weighted, model)]
     options = {} if model is None else {"model": model}
     if symmetric:
         options["symmetric"] = True

@@ -32,8 +32,9 @@ def split_predictions(models, data, split: str, batch_size: int = 32, max_views=
     Parameters
     ----------
     models : sequence of CompletionNet or str
-        Networks (or shipped names, checkpoint paths) that read the same inputs; the first
-        one's input mode and channel layout build the inputs.
+        Networks (or shipped names, checkpoint paths). The inputs are built in the layout
+        of an :class:`visuotactile.models.ensemble.Ensemble` of them (the first network's
+        when they read the same inputs) and given to each network in its own.
     data, split, batch_size, max_views, symmetric, precision
         As for :func:`view_jaccards`.
 
@@ -52,10 +53,15 @@ def split_predictions(models, data, split: str, batch_size: int = 32, max_views=
     from ..models.precision import predictor
     from ..models.symmetry import average_over_symmetries
 
+    from ..models.ensemble import Ensemble
+    from ..models.inputs import convert_input
+
     nets = [_load(m) for m in models]
-    first = nets[0]
+    reads = Ensemble(nets) if len(nets) > 1 else nets[0]
+    layout = (reads.input_mode, reads.channels)
+    own = [(net.input_mode, net.channels) for net in nets]
     predicts = [predictor(net, precision) for net in nets]
-    ds = TripletDataset(data, split, inputs=first.input_mode, channels=first.channels)
+    ds = TripletDataset(data, split, inputs=layout[0], channels=layout[1])
     idx = np.arange(len(ds))
     if max_views is not None and len(idx) > max_views:
         idx = np.linspace(0, len(idx) - 1, max_views).round().astype(int)
@@ -64,8 +70,9 @@ def split_predictions(models, data, split: str, batch_size: int = 32, max_views=
         items = [ds[int(i)] for i in views]
         x = torch.stack([a for a, _ in items]).numpy()
         y = torch.stack([b for _, b in items]).numpy() > 0.5
-        yield views, y, [average_over_symmetries(p, x, first.channels) if symmetric else p(x)
-                         for p in predicts]
+        xs = [convert_input(x, layout, o) for o in own]
+        yield views, y, [average_over_symmetries(p, xi, o[1]) if symmetric else p(xi)
+                         for p, xi, o in zip(predicts, xs, own)]
 
 
 def _ious(prob: np.ndarray, y: np.ndarray) -> list:
@@ -132,7 +139,7 @@ def ensemble_view_jaccards(models, data, split: str, batch_size: int = 32, max_v
     """
     from ..models.ensemble import Ensemble
 
-    nets = Ensemble([_load(m) for m in models]).members   # refuses mismatched members
+    nets = Ensemble([_load(m) for m in models]).members   # refuses layouts none serves
     scores = [[] for _ in range(len(nets) + 1)]
     for _, y, probs in split_predictions(nets, data, split, batch_size, max_views, symmetric,
                                          precision):

@@ -30,7 +30,7 @@ from ..errors import InputError
 from ..grid import GRID_DIM
 
 __all__ = ["INPUT_MODES", "CHANNEL_LAYOUTS", "CHANNEL_COUNTS", "OFFSET_LAYOUTS", "in_channels", "layout_of",
-           "make_input", "check_input_spec"]
+           "make_input", "convert_input", "check_input_spec"]
 
 #: which sensors feed the network
 INPUT_MODES = ("depth", "tactile", "depth+tactile")
@@ -143,3 +143,93 @@ def make_input(depth_occ, tactile_occ, input_mode: str = "depth+tactile",
     if channels == "offsets":
         return np.concatenate([(depth | touch)[None].astype(np.float32), offsets])
     return np.concatenate([np.stack([depth, touch]).astype(np.float32), offsets])
+
+
+def _decoded(x: np.ndarray, input_mode: str, channels: str):
+    """What an input of one layout holds: ``(depth, touch, merged, offsets)``, each None
+    where the layout does not carry it apart (a merged channel of depth and touch together
+    cannot be split)."""
+    occ = x[0] > 0.5
+    depth = touch = None
+    if channels in ("separate", "separate+offsets"):
+        depth, touch = x[0] > 0.5, x[1] > 0.5
+        occ = depth | touch
+    else:
+        depth, touch = occ, occ
+    # a sensor the layout's network does not read is not in its input (zeros, not data)
+    if input_mode == "depth":
+        touch = None
+    elif input_mode == "tactile":
+        depth = None
+    elif channels not in ("separate", "separate+offsets"):
+        depth = touch = None
+    offsets = x[-3:] if channels in OFFSET_LAYOUTS and input_mode != "tactile" else None
+    return depth, touch, occ, offsets
+
+
+def convert_input(x, source: tuple, target: tuple) -> np.ndarray:
+    """An input batch of one layout rebuilt in another, where the source holds what the
+    target needs.
+
+    Lets networks that read the sensors differently run on one input, as the members of an
+    ensemble of a depth + touch network and a depth-only one do
+    (:class:`visuotactile.models.ensemble.Ensemble`).
+
+    Parameters
+    ----------
+    x : (B, C, 40, 40, 40) float32
+        Inputs made by :func:`make_input` with the ``source`` layout.
+    source, target : (str, str)
+        ``(input_mode, channels)`` of the given inputs and of the wanted ones.
+
+    Returns
+    -------
+    (B, C', 40, 40, 40) float32
+        ``x`` itself when the layouts are the same.
+
+    Raises
+    ------
+    InputError
+        The source does not carry what the target reads: touches apart from depth out of a
+        merged channel, or depth offsets out of a layout without them.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> depth = np.zeros((40, 40, 40), bool); depth[20, 20, 10] = True
+    >>> touch = np.zeros((40, 40, 40), bool); touch[20, 20, 30] = True
+    >>> off = np.zeros((3, 40, 40, 40), np.float32); off[:, 20, 20, 10] = 0.25
+    >>> x = make_input(depth, touch, "depth+tactile", "separate+offsets", off)[None]
+    >>> y = convert_input(x, ("depth+tactile", "separate+offsets"), ("depth", "offsets"))
+    >>> bool(np.array_equal(y[0], make_input(depth, None, "depth", "offsets", off)))
+    True
+    """
+    x = np.asarray(x, dtype=np.float32)
+    check_input_spec(*source)
+    check_input_spec(*target)
+    if tuple(source) == tuple(target):
+        return x
+    want = (CHANNEL_COUNTS[source[1]],) + (GRID_DIM,) * 3
+    if x.ndim != 5 or x.shape[1:] != want:
+        raise InputError(f"inputs of layout {source[1]!r} must have shape (B,) + {want}; "
+                         f"got {x.shape}")
+    mode, channels = target
+    needs_depth = mode in ("depth", "depth+tactile")
+    needs_touch = mode in ("tactile", "depth+tactile")
+    out = []
+    for item in x:
+        depth, touch, occ, offsets = _decoded(item, *source)
+        if (channels in ("merged", "offsets") and mode == "depth+tactile"
+                and source[0] == "depth+tactile"):
+            # the target merges the two anyway: what the source merged will do
+            depth, touch = occ, np.zeros_like(occ)
+        missing = [name for name, need, have in (("depth", needs_depth, depth),
+                                                  ("touch", needs_touch, touch))
+                   if need and have is None]
+        if channels in OFFSET_LAYOUTS and needs_depth and offsets is None:
+            missing.append("depth offsets")
+        if missing:
+            raise InputError(f"inputs laid out as {source} do not carry the "
+                             f"{' and '.join(missing)} that {tuple(target)} reads")
+        out.append(make_input(depth, touch, mode, channels, offsets))
+    return np.stack(out)
