@@ -128,7 +128,8 @@ def ensemble_view_jaccards(models, data, split: str, batch_size: int = 32, max_v
     Parameters
     ----------
     models : sequence of CompletionNet or str
-        Two or more networks that read the same inputs.
+        Two or more networks that one input layout serves (each is given its own,
+        :class:`visuotactile.models.ensemble.Ensemble`).
     data, split, batch_size, max_views, symmetric, precision
         As for :func:`view_jaccards`.
 
