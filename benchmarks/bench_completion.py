@@ -155,7 +155,9 @@ def main(argv=None) -> int:
         if precision != "fp32":
             options["precision"] = precision
         repeats = args.gpis_repeats if method == "gpis" else args.repeats
-        r = time_method(method.split("+")[0], depth, touches, repeats, **options)
+        # the ensemble row is the cnn method with both networks as its model
+        r = time_method("cnn" if method == "cnn+depth-cnn" else method, depth, touches,
+                        repeats, **options)
         r["network"] = note or None
         row = method + ("+mirrors" if symmetric else "") + ("" if precision == "fp32" else "@bf16")
         results[row] = r

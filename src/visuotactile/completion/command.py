@@ -156,6 +156,12 @@ def _weighted(spec: str):
     return spec, None
 
 
+def _members(weighted) -> list:
+    """``(path, weight or None)`` pairs -> the ``[path, weight]`` members of an ensemble
+    (an unweighted member weighs 1)."""
+    return [[path, 1.0 if weight is None else weight] for path, weight in weighted]
+
+
 def network_options(models=(), symmetric: bool = False, methods=NETWORK_METHODS) -> dict:
     """The per-method keywords of :func:`visuotactile.completion.complete` that the
     experiments' ``--model METHOD=MODEL.pt`` and ``--symmetric`` ask for.
@@ -201,8 +207,7 @@ def network_options(models=(), symmetric: bool = False, methods=NETWORK_METHODS)
         if len(members) == 1 and members[0][1] is None:
             options.setdefault(method, {})["model"] = members[0][0]
         else:
-            options.setdefault(method, {})["model"] = [
-                [path, 1.0 if weight is None else weight] for path, weight in members]
+            options.setdefault(method, {})["model"] = _members(members)
     if symmetric:
         for method in methods:
             if method in NETWORK_METHODS:
@@ -423,8 +428,7 @@ def run_cli(args) -> int:
     model = _model_arg(args.model)
     if isinstance(model, list):
         # several networks: their ensemble, each weighted by an optional @WEIGHT suffix
-        model = [(path, 1.0 if weight is None else weight)
-                 for path, weight in map(_weighted, model)]
+        model = _members(map(_weighted, model))
     options = {} if model is None else {"model": model}
     if symmetric:
         options["symmetric"] = True

@@ -49,12 +49,11 @@ def split_predictions(models, data, split: str, batch_size: int = 32, max_views=
     """
     import torch
 
-    from ..training_set import TripletDataset
-    from ..models.precision import predictor
-    from ..models.symmetry import average_over_symmetries
-
     from ..models.ensemble import Ensemble
     from ..models.inputs import convert_input
+    from ..models.precision import predictor
+    from ..models.symmetry import average_over_symmetries
+    from ..training_set import TripletDataset
 
     nets = [_load(m) for m in models]
     reads = Ensemble(nets) if len(nets) > 1 else nets[0]

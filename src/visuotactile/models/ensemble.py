@@ -23,6 +23,8 @@ True
 """
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from ..errors import InputError
@@ -114,6 +116,7 @@ class Ensemble:
         return out.astype(np.float32)
 
 
+@lru_cache(maxsize=None)
 def _carries(source: tuple, target: tuple) -> bool:
     """Whether inputs laid out as ``source`` hold what ``target`` reads
     (:func:`visuotactile.models.inputs.convert_input` can make one from the other)."""
