@@ -169,8 +169,15 @@ def test_the_separating_axis_prefilter_changes_no_verdict(monkeypatch):
         poses.append(hand.link_poses(config, pose))
     links = np.arange(9)
     with_filter = [collider.links_collide(links, p) for p in poses]
+    contacts = [collider.contacts(p) for p in poses]
     monkeypatch.setattr(collision, "_PREFILTER", 10 ** 6)
     without = [collider.links_collide(links, p) for p in poses]
     np.testing.assert_array_equal(with_filter, without)
     hits = np.concatenate(without)
     assert 0.05 < hits.mean() < 0.95           # the poses test both verdicts
+    # the contacts too: a link the bound keeps beyond the threshold has none
+    for p, found in zip(poses, contacts):
+        alone = collider.contacts(p)
+        np.testing.assert_array_equal(found.points, alone.points)
+        np.testing.assert_array_equal(found.links, alone.links)
+    assert sum(len(c) for c in contacts) > 100

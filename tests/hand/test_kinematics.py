@@ -111,3 +111,18 @@ def test_all_fingers_at_once_equal_each_finger():
         bases = [hand.finger_base(f, spread) for f in range(3)]
         np.testing.assert_array_equal(hand.fingers_link_poses(spread, p, d), each)
         np.testing.assert_array_equal(hand.fingers_link_poses(spread, p, d, bases), each)
+
+
+def test_a_finger_swept_at_once_equals_each_pose():
+    hand = BarrettHand()
+    rng = np.random.default_rng(1)
+    for f in range(3):
+        spread = rng.uniform(0, np.pi)
+        p, d = rng.uniform(0, 2.4, 20), rng.uniform(0, 0.84, 20)
+        each = np.stack([hand.finger_link_poses(f, spread, p[k], d[k]) for k in range(20)])
+        np.testing.assert_allclose(hand.finger_sweep_poses(f, spread, p, d), each, atol=1e-15)
+        np.testing.assert_allclose(
+            hand.finger_sweep_poses(f, spread, p, d, hand.finger_base(f, spread)), each,
+            atol=1e-15)
+    with pytest.raises(InputError, match="same length"):
+        hand.finger_sweep_poses(0, 0.0, [0.1, 0.2], [0.1])

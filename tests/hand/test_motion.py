@@ -4,7 +4,7 @@ import pytest
 import trimesh
 
 from visuotactile.errors import InputError
-from visuotactile.hand.motion import approach_to_contact, auto_grasp
+from visuotactile.hand.motion import approach_to_contact, auto_grasp, guarded_close
 from visuotactile.hand.collision import CONTACT_THRESHOLD, ObjectCollider, segment_distances
 from visuotactile.hand.kinematics import (DISTAL_LINKS, PALM, PROXIMAL_LINKS, BarrettHand, HandConfig,
                                         palm_pose_from_approach)
@@ -154,6 +154,63 @@ def test_steps_passed_over_are_the_steps_that_touch_nothing(ycb_dir, name):
             assert ta == tb
             np.testing.assert_array_equal(ca.to_array(), cb.to_array())
     assert fast.n_queries < 0.5 * slow.n_queries
+
+
+@pytest.mark.parametrize("name", ["065-b_cups", "030_fork", "013_apple"])
+def test_guarded_close_ends_where_autograsp_without_breakaway_does(ycb_dir, name):
+    # the swept closing of the guarded touches against GraspIt!'s loop, pass by pass: every
+    # link within the bisection's tolerance of where auto_grasp leaves it, on a cup (a
+    # handle to reach into), a fork (thin tines) and an apple, each on a table, from the
+    # open and a pre-shaped hand; nothing penetrates, and it asks fcl less
+    mesh = trimesh.load(ycb_dir / f"{name}.stl", force="mesh")
+    slab = trimesh.creation.box((1.0, 1.0, 0.02))
+    slab.apply_translation([*mesh.bounds.mean(axis=0)[:2], mesh.bounds[0, 2] - 0.01])
+    col = ObjectCollider([mesh, slab])
+    rng = np.random.default_rng(3)
+    swept = looped = 0
+    n_touching = 0
+    for _ in range(16):
+        d = rng.normal(size=3)
+        d /= np.linalg.norm(d)
+        start = palm_pose_from_approach(col.center + d * (col.radius + 0.2), -d,
+                                        rng.uniform(0, np.pi))
+        shaped = HandConfig(rng.uniform(0, np.pi), np.full(3, rng.choice([0.0, 1.2])))
+        pose, touched = approach_to_contact(col, start, shaped, 2 * col.radius + 0.2)
+        n_touching += touched
+        q = col.n_queries
+        a = auto_grasp(col, pose, shaped, breakaway=False, step=0.04)
+        looped += col.n_queries - q
+        q = col.n_queries
+        b = guarded_close(col, pose, shaped, step=0.04)
+        swept += col.n_queries - q
+        assert b.spread == shaped.spread
+        np.testing.assert_allclose(HAND.keypoints(b, pose), HAND.keypoints(a, pose), atol=3e-4)
+        assert not col.any_collision(HAND.link_poses(b, pose))
+    assert n_touching >= 8
+    assert swept < looped
+
+
+def test_guarded_close_in_free_space_and_on_each_other():
+    far = box_collider((0.01, 0.01, 0.01), centre=(2.0, 0.0, 0.0))
+    open_ = guarded_close(far, np.eye(4), HandConfig(0.0))
+    np.testing.assert_allclose(open_.proximal, HAND.proximal_limits[1])
+    np.testing.assert_allclose(open_.distal, HAND.proximal_limits[1] * HAND.coupling)
+    # fingers 1 and 2 facing each other at 90 degrees stop where auto_grasp stops them
+    for spread in (np.pi / 2, 0.8 * np.pi, np.pi):
+        a = auto_grasp(far, np.eye(4), HandConfig(spread), breakaway=False)
+        b = guarded_close(far, np.eye(4), HandConfig(spread))
+        np.testing.assert_allclose(HAND.keypoints(b), HAND.keypoints(a), atol=3e-4)
+    assert np.all(b.proximal <= HAND.proximal_limits[1])
+
+
+def test_guarded_close_holds_a_finger_already_at_its_limit():
+    far = box_collider((0.01, 0.01, 0.01), centre=(2.0, 0.0, 0.0))
+    top = HAND.proximal_limits[1]
+    start = HandConfig(0.0, [top, 0.5, 0.0], [0.2, 0.1, 0.0])
+    a = auto_grasp(far, np.eye(4), start, breakaway=False)
+    b = guarded_close(far, np.eye(4), start)
+    np.testing.assert_allclose(b.to_array(), a.to_array(), atol=1e-9)
+    assert b.proximal[0] == top and b.distal[0] == pytest.approx(HAND.distal_limits[1])
 
 
 def test_free_passes_step_the_joints_as_numpy_does():

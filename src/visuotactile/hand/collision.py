@@ -359,13 +359,18 @@ class ObjectCollider:
             A link's patch of contact is represented by its centroid if it is smaller
             than 1 cm, otherwise by up to 4 (box) or 2 (capsule) extreme points.
         """
-        links = range(len(self._grown)) if links is None else links
+        links = np.arange(len(self._grown)) if links is None else np.asarray(links, dtype=int)
+        poses = np.asarray(poses, dtype=np.float64)
+        near = [int(i) for i in links if self.near(int(i), poses[i])]
+        if len(near) >= _PREFILTER:
+            # a link the separating-axis bound keeps farther than the threshold has no
+            # contact: fcl's contact queries, the dearest of all, only for the others
+            near = [i for i, gap in zip(near, self.clearance(near, poses[near]))
+                    if gap <= self.threshold]
         shapes = self.hand.link_shapes(inflate=self.threshold)
         pts, nrm, idx = [], [], []
-        for i in links:
+        for i in near:
             pose = poses[i]
-            if not self.near(i, pose):
-                continue
             obj = self._grown[i]
             obj.setRotation(pose[:3, :3])
             obj.setTranslation(pose[:3, 3])

@@ -339,7 +339,7 @@ class BarrettHand:
         return out
 
     def finger_link_poses(self, finger: int, spread: float, proximal: float,
-                          distal: float) -> np.ndarray:
+                          distal: float, base=None) -> np.ndarray:
         """Poses (palm frame) of one finger's proximal and distal capsules.
 
         Each capsule's frame has its z axis along the link, its x axis along the joint axis
@@ -350,12 +350,14 @@ class BarrettHand:
         finger : int
         spread, proximal, distal : float
             Joint values, radians.
+        base : tuple, optional
+            ``finger_base(finger, spread)``, if already known.
 
         Returns
         -------
         (2, 4, 4) float
         """
-        return np.array(self._finger_rows(finger, spread, proximal, distal, None))
+        return np.array(self._finger_rows(finger, spread, proximal, distal, base))
 
     def fingers_link_poses(self, spread: float, proximal, distal, bases=None) -> np.ndarray:
         """:meth:`finger_link_poses` of the three fingers at once.
@@ -376,6 +378,50 @@ class BarrettHand:
         return np.array([self._finger_rows(f, spread, proximal[f], distal[f],
                                            None if bases is None else bases[f])
                          for f in range(3)])
+
+    def finger_sweep_poses(self, finger: int, spread: float, proximal, distal,
+                           base=None) -> np.ndarray:
+        """:meth:`finger_link_poses` of one finger at many joint values at once.
+
+        A guarded closing (:func:`visuotactile.hand.motion.guarded_close`) bounds and
+        queries a finger's whole travel in one batch; this is its kinematics, the same
+        matrices as :meth:`finger_link_poses` row for row.
+
+        Parameters
+        ----------
+        finger : int
+        spread : float
+        proximal, distal : (N,) float
+            Joint values, radians.
+        base : tuple, optional
+            ``finger_base(finger, spread)``, if already known.
+
+        Returns
+        -------
+        (N, 2, 4, 4) float
+        """
+        (px, py, pz), (ux, uy, _) = self.finger_base(finger, spread) if base is None else base
+        proximal = np.asarray(proximal, dtype=np.float64).reshape(-1)
+        distal = np.asarray(distal, dtype=np.float64).reshape(-1)
+        if proximal.shape != distal.shape:
+            raise InputError(f"proximal and distal need the same length; got "
+                             f"{len(proximal)} and {len(distal)}")
+        n = len(proximal)
+        out = np.zeros((n, 2, 4, 4))
+        out[:, :, 3, 3] = 1.0
+        half = (0.5 * self.proximal_link, 0.5 * (self.distal_link - self.distal_radius))
+        angles = (proximal, proximal + distal + self.distal_rest)
+        origin = np.broadcast_to(np.array([px, py, pz], dtype=np.float64), (n, 3))
+        for k in range(2):
+            c, s = np.cos(angles[k]), np.sin(angles[k])
+            direction = np.stack([c * ux, c * uy, s], axis=1)
+            out[:, k, :3, 0] = (uy, -ux, 0.0)
+            out[:, k, :3, 1] = np.stack([s * ux, s * uy, -c], axis=1)
+            out[:, k, :3, 2] = direction
+            out[:, k, :3, 3] = origin + half[k] * direction
+            # the distal joint, where the second link starts
+            origin = origin + self.proximal_link * direction
+        return out
 
     def _finger_rows(self, finger: int, spread: float, proximal, distal, base) -> list:
         # written out in plain floats, the matrices as nested lists for one np.array call:

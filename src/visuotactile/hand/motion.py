@@ -36,8 +36,8 @@ from .clearance import hand_clearance
 from .collision import ObjectCollider, segment_distances
 from .kinematics import DISTAL_LINKS, PROXIMAL_LINKS, HandConfig
 
-__all__ = ["approach_to_contact", "auto_grasp", "slide_grasp", "can_slide", "APPROACH_STEP",
-           "JOINT_STEP", "SLIDE_STEP", "SLIDE_RISE", "SLIDE_MIN_DESCENT", "SLIDE_REACH"]
+__all__ = ["approach_to_contact", "auto_grasp", "guarded_close", "slide_grasp", "can_slide",
+           "APPROACH_STEP", "JOINT_STEP", "SLIDE_STEP", "SLIDE_RISE", "SLIDE_MIN_DESCENT", "SLIDE_REACH"]
 
 #: passes a link whose clearance bound came out 0 waits before it is bounded again (it is
 #: queried meanwhile): a link resting on the object keeps its bound at 0, and bounding it
@@ -113,11 +113,20 @@ def approach_to_contact(collider: ObjectCollider, pose, config: HandConfig,
     local = collider.hand.link_poses(config)
     start = pose @ local
     axis = pose[:3, 2].copy()
+    # the links in the order they are asked: the last one that touched first, since it
+    # most likely touches at the next bisection point too (the answer is the same)
+    order = np.arange(len(local))
 
     def collides(s: float) -> bool:
-        poses = start.copy()
+        nonlocal order
+        poses = start[order]
         poses[:, :3, 3] += s * axis
-        return collider.any_collision(poses)
+        hit = collider.links_collide(order, poses, first=True)
+        if not hit.any():
+            return False
+        k = int(np.argmax(hit))
+        order = np.concatenate([order[k:k + 1], order[:k], order[k + 1:]])
+        return True
 
     def moved(s: float) -> np.ndarray:
         out = pose.copy()
@@ -331,6 +340,223 @@ def auto_grasp(collider: ObjectCollider, pose, config: HandConfig, target: HandC
             if link == 1 or not breakaway:
                 d_on[f] = False
     return HandConfig(spread, p, d)
+
+
+def guarded_close(collider: ObjectCollider, pose, config: HandConfig,
+                  step: float = JOINT_STEP) -> HandConfig:
+    """Close every finger until it first touches: :func:`auto_grasp` without breakaway,
+    each finger's travel swept in one batch.
+
+    The paper's guarded moves close each finger until it stops on the object (Watkins-Valls
+    et al. 2019, Section IV), which is autoGrasp with the breakaway off.  :func:`auto_grasp`
+    takes that closing pass by pass, all fingers together, and pays numpy's overhead on
+    tiny arrays at every pass.  Here each finger's whole travel is laid out at once: its
+    links' poses at every step end, one vectorised clearance bound
+    (:meth:`~visuotactile.hand.collision.ObjectCollider.clearance`) for all of them, and
+    fcl's exact query only at the step ends the bound cannot clear, in order, up to the
+    first that collides, which is bisected to the contact threshold as :func:`auto_grasp`
+    bisects.  The fingers meeting each other are then found along the same time line, each
+    finger held where it stopped.  The result is :func:`auto_grasp`'s (``breakaway=False``)
+    to within the bisection's tolerance; only the step ends after a first stop differ,
+    since :func:`auto_grasp`'s later passes start where that bisection ended
+    (``tests/hand/test_motion.py`` compares the two).  It serves the guarded touches of
+    :mod:`visuotactile.sensing.guarded_touch`.
+
+    Parameters
+    ----------
+    collider : ObjectCollider
+        The object (and whatever else the fingers stop on).
+    pose : (4, 4) float
+        Palm pose (mesh frame), held fixed.
+    config : HandConfig
+        Start joint values; the spread is kept.
+    step : float
+        Proximal-joint travel per collision check before bisection, radians.
+
+    Returns
+    -------
+    HandConfig
+        Every finger stopped by a contact lies within the collider's contact threshold of
+        what stopped it; the others are at their limits.
+    """
+    pose = _check_pose(pose)
+    step = _check_step(step, "radians")
+    hand = collider.hand
+    config = hand.clip(config)
+    sweep = _Sweep(hand, config, step)
+    tol = 0.5 * collider.threshold
+    link_ids = np.array([PROXIMAL_LINKS, DISTAL_LINKS]).T          # (finger, proximal/distal)
+    for f in range(3):
+        if sweep.span[f] <= 0.0:
+            continue
+        # the proximal link moves only with its joint; the distal link whenever the finger does
+        moves = np.flatnonzero([sweep.p_on[f], True])
+        ids = link_ids[f, moves]
+        times = np.minimum(np.arange(1.0, np.ceil(sweep.span[f] - 1e-12) + 1.0),
+                           sweep.span[f])
+        sweep.grid[f] = sweep.poses(f, times)
+        world = (pose @ sweep.grid[f])[:, moves]                        # (N, links, 4, 4)
+        gaps = collider.clearance(np.tile(ids, len(times)),
+                                  world.reshape(-1, 4, 4)).reshape(len(times), -1)
+        # a step end the bound clears touches nothing; the others are asked of fcl in order
+        unsure = gaps <= 0.0
+        for k in np.flatnonzero(unsure.any(axis=1)):
+            hit = collider.links_collide(ids[unsure[k]], world[k, unsure[k]], first=True)
+            if not hit.any():
+                continue
+            before = gaps[k - 1] if k else np.zeros(len(ids))
+            sweep.stop[f] = _first_touch(collider, pose, sweep, f, moves,
+                                         (times[k - 1] if k else 0.0, times[k]),
+                                         (before, gaps[k]),
+                                         int(np.flatnonzero(unsure[k])[hit][0]), tol)
+            break
+    pairs = _finger_pairs(hand, spread=config.spread)
+    if pairs:
+        _close_on_each_other(hand, sweep, pairs, tol)
+    return sweep.config()
+
+
+def _first_touch(collider, pose, sweep, f: int, moves, span, gaps, hit: int,
+                 tol: float) -> float:
+    """When finger ``f`` of :func:`guarded_close` first touches within one step, to ``tol``.
+
+    ``span`` = (t0, t1): the step's ends, t0 free and link ``moves[hit]`` touching at t1;
+    ``gaps`` = the moving links' clearance bounds at t0 and t1.  Halving as
+    :func:`auto_grasp` does, with three savings that leave the answer as it is: no link can
+    touch before it has moved as far as its bound at t0 (the halving starts there), a link
+    whose bound at either end keeps it off the object at a midpoint is not asked there, and
+    the link that touched last is asked first.  The halving stops once the link touching
+    at its upper end moves less than ``tol`` across it.
+    """
+    travel = sweep.link_travel[f, moves]
+    ids = np.array([PROXIMAL_LINKS, DISTAL_LINKS]).T[f, moves]
+    (t0, t1), (g0, g1) = span, gaps
+    lo, hi = min(t0 + max(float(np.min(g0 / travel)), 0.0), t1), t1
+    while (hi - lo) * travel[hit] > tol:
+        mid = 0.5 * (lo + hi)
+        at = pose @ sweep.pose(f, mid)
+        touched = None
+        for i in sorted(range(len(ids)), key=lambda i: i != hit):
+            if g0[i] - (mid - t0) * travel[i] > 0.0 or g1[i] - (t1 - mid) * travel[i] > 0.0:
+                continue
+            if collider.link_collides(int(ids[i]), at[moves[i]]):
+                touched = i
+                break
+        if touched is None:
+            lo = mid
+        else:
+            hi, hit = mid, touched
+    return lo
+
+
+class _Sweep:
+    """The closing of :func:`guarded_close` as a function of time (in steps): each finger's
+    joints, its links' poses, and where it stops (``stop``, filled in as contacts are found)."""
+
+    def __init__(self, hand, config: HandConfig, step: float):
+        self.hand, self.spread = hand, config.spread
+        self.p0, self.d0 = config.proximal.astype(np.float64), config.distal.astype(np.float64)
+        self.p_end, self.d_end = float(hand.proximal_limits[1]), float(hand.distal_limits[1])
+        self.vp, self.vd = step, step * hand.coupling
+        self.p_on, self.d_on = self.p_end - self.p0 > 1e-12, self.d_end - self.d0 > 1e-12
+        # how long each finger closes: the motor stops when the proximal joint reaches its
+        # limit, the coupled distal joint with it; a finger whose proximal joint starts at
+        # its limit closes its distal joint alone
+        self.span = np.where(self.p_on, (self.p_end - self.p0) / self.vp,
+                             np.where(self.d_on, (self.d_end - self.d0) / self.vd, 0.0))
+        # how far one full step moves any point of each finger, at most (auto_grasp's bound)
+        self.travel = (np.where(self.p_on, self.vp, 0.0) * hand.proximal_reach()
+                       + np.where(self.d_on, self.vd, 0.0) * hand.distal_reach())
+        # the same for each link (finger, proximal / distal): the proximal link's points
+        # lie within its length and radius of the proximal joint
+        self.link_travel = np.stack([np.where(self.p_on, self.vp, 0.0)
+                                     * (hand.proximal_link + hand.proximal_radius),
+                                     self.travel], axis=1)
+        self.bases = [hand.finger_base(f, self.spread) for f in range(3)]
+        self.stop = self.span.copy()
+        #: each finger's link poses at the step ends 1, 2, ... before it stopped, as swept
+        self.grid = [None, None, None]
+
+    def joints(self, f: int, t):
+        """Finger ``f``'s proximal and distal values after ``t`` steps (arrays or floats)."""
+        t = np.minimum(t, self.stop[f])
+        p = np.minimum(self.p0[f] + t * self.vp, self.p_end) if self.p_on[f] else self.p0[f] + 0 * t
+        d = np.minimum(self.d0[f] + t * self.vd, self.d_end) if self.d_on[f] else self.d0[f] + 0 * t
+        return p, d
+
+    def poses(self, f: int, times: np.ndarray) -> np.ndarray:
+        """Palm-frame poses (N, 2, 4, 4) of finger ``f``'s links after ``times`` steps."""
+        return self.hand.finger_sweep_poses(f, self.spread, *self.joints(f, times), self.bases[f])
+
+    def pose(self, f: int, t: float) -> np.ndarray:
+        """The same at one time (2, 4, 4), in plain floats (a halving's one query)."""
+        p, d = self.joints(f, t)
+        return self.hand.finger_link_poses(f, self.spread, float(p), float(d), self.bases[f])
+
+    def on_grid(self, f: int, times: np.ndarray) -> np.ndarray:
+        """:meth:`poses` at ``times`` = 1, 2, ... (the last one maybe short), from the
+        sweep's poses where the finger still moved and its stopped pose after."""
+        out = np.empty((len(times), 2, 4, 4))
+        moved = int(np.count_nonzero(times < self.stop[f]))
+        if moved:
+            out[:moved] = self.grid[f][:moved]
+        out[moved:] = self.pose(f, float(self.stop[f]))
+        return out
+
+    def config(self) -> HandConfig:
+        p, d = zip(*(self.joints(f, self.stop[f]) for f in range(3)))
+        return HandConfig(self.spread, np.array(p, dtype=np.float64),
+                          np.array(d, dtype=np.float64))
+
+
+def _close_on_each_other(hand, sweep: _Sweep, pairs, tol: float) -> None:
+    """Stop fingers of :func:`guarded_close` (``sweep.stop``, in place) where they meet
+    another finger first: the earliest meeting first, each finger held once it stopped."""
+    idx = np.array(_link_pairs((i, j) for i, j, _ in pairs))
+    radii = np.array([hand.proximal_radius, hand.distal_radius])
+    reach = radii[idx[:, 1]] + radii[idx[:, 3]]
+    cap_half = np.array([0.5 * hand.proximal_link,
+                         0.5 * (hand.distal_link - hand.distal_radius)])[:, None]
+
+    def overlapping(links: np.ndarray) -> np.ndarray:
+        """Whether each row's two capsules overlap, for links (N, 3, 2, 4, 4): (N, rows)."""
+        centre, axis = links[..., :3, 3], links[..., :3, 2]
+        ends = np.stack([centre - cap_half * axis, centre + cap_half * axis], axis=-2)
+        a, b = ends[:, idx[:, 0], idx[:, 1]], ends[:, idx[:, 2], idx[:, 3]]
+        dist = segment_distances(a[..., 0, :].reshape(-1, 3), a[..., 1, :].reshape(-1, 3),
+                                 b[..., 0, :].reshape(-1, 3), b[..., 1, :].reshape(-1, 3))
+        return dist.reshape(len(links), -1) < reach
+
+    def at(t: float) -> np.ndarray:
+        return np.array([sweep.pose(f, t) for f in range(3)])[None]
+
+    t = 0.0
+    while True:
+        moving = sweep.stop > t + 1e-12
+        live = moving[idx[:, 0]] | moving[idx[:, 2]]
+        if not live.any():
+            return
+        end = float(sweep.stop[moving].max())
+        times = np.minimum(t + np.arange(1.0, np.ceil(end - t - 1e-12) + 1.0), end)
+        # the first pass starts at 0, on the step ends the object sweep already posed
+        links = np.stack([sweep.on_grid(f, times) if t == 0.0 else sweep.poses(f, times)
+                          for f in range(3)], axis=1)
+        hit = np.flatnonzero((overlapping(links) & live).any(axis=1))
+        if not len(hit):
+            return
+        k = int(hit[0])
+        lo, hi = (float(times[k - 1]) if k else t), float(times[k])
+        step_travel = float(sweep.travel[moving].max())
+        while (hi - lo) * step_travel > tol:
+            mid = 0.5 * (lo + hi)
+            if (overlapping(at(mid))[0] & live).any():
+                hi = mid
+            else:
+                lo = mid
+        for i, _, j, _ in idx[overlapping(at(hi))[0] & live]:
+            sweep.stop[i] = min(sweep.stop[i], lo)
+            sweep.stop[j] = min(sweep.stop[j], lo)
+        t = lo
 
 
 def can_slide(collider: ObjectCollider, pose, config: HandConfig, plane) -> bool:

@@ -305,8 +305,8 @@ def finger_closing_points(spread, spacing: float, step: float = FINGER_STEP,
                           hand: BarrettHand = BarrettHand()) -> np.ndarray:
     """Points on each finger's two links as it closes, in the palm frame.
 
-    The fingers close as in a guarded move (:func:`visuotactile.hand.motion.auto_grasp`
-    without breakaway): the proximal joint from 0 to its limit in steps of ``step``, the
+    The fingers close as in a guarded move (:func:`visuotactile.hand.motion.guarded_close`,
+    autoGrasp without breakaway): the proximal joint from 0 to its limit in steps of ``step``, the
     distal joint following at the 1/3 coupling.
 
     Parameters

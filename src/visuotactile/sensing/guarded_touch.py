@@ -11,11 +11,14 @@ a finger stops at its first contact).  It is the alternative to Algorithm 1
 (:func:`visuotactile.sensing.touch.algorithm1`) that ``visuotactile evaluate --touch hand``
 and ``visuotactile dataset build --touch-model hand`` use.
 
-Two things make it cheap enough to run for every view of a dataset: the collider is built
+Three things make it cheap enough to run for every view of a dataset: the collider is built
 once per object in the object's own frame (only the camera's position changes between
-views), and the fingers close in steps of :data:`TOUCH_JOINT_STEP`, four times GraspIt!'s,
+views); the fingers close in steps of :data:`TOUCH_JOINT_STEP`, four times GraspIt!'s,
 each colliding step being bisected to the 0.2 mm contact threshold as before, so the
-contacts are as exact and only thin features narrower than one step can be missed.
+contacts are as exact and only thin features narrower than one step can be missed; and
+each finger's closing is swept in one batch (:func:`visuotactile.hand.motion.guarded_close`,
+autoGrasp without breakaway, to within the bisection's tolerance), which asks fcl only
+where a clearance bound cannot rule a contact out.
 
 On a table (``table=``, the plane of :mod:`visuotactile.plane`) a robot cannot reach under
 the object: the line of sight of a camera looking down at it comes from below the table
@@ -34,7 +37,7 @@ from ..errors import InputError
 from ..hand.clearance import hand_clearance
 from ..hand.collision import ObjectCollider
 from ..hand.kinematics import HandConfig, palm_pose_from_approach
-from ..hand.motion import approach_to_contact, auto_grasp
+from ..hand.motion import approach_to_contact, guarded_close
 from ..plane import check_plane, table_slab
 from .free_space import HandSweep
 
@@ -316,7 +319,7 @@ def execute_move(collider: ObjectCollider, move: GuardedMove,
     pose, touched = approach_to_contact(stops, start, open_hand, max_distance=travel)
     if not touched:
         return MoveResult(np.zeros((0, 3)), False, pose, open_hand, start)
-    config = auto_grasp(stops, pose, open_hand, breakaway=False, step=joint_step)
+    config = guarded_close(stops, pose, open_hand, step=joint_step)
     found = stops.contacts(collider.hand.link_poses(config, pose)).points
     if len(found):
         found = found[collider.surface_distance(found) <= MAX_CONTACT_GAP]
