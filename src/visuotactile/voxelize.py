@@ -237,7 +237,10 @@ def surface_voxels(mesh: trimesh.Trimesh, grid: VoxelGrid, chunk: int = 1_000_00
     """
     occ = np.zeros(grid.shape, dtype=bool)
     # in voxel units: voxel (i, j, k) spans [i, i + 1) on each axis
-    tri = (np.asarray(mesh.triangles, dtype=np.float64) - grid.origin) / grid.voxel_size
+    # (the vertices first, then gathered: the same numbers as the triangles' corners
+    # converted, with a third of the arithmetic and none of trimesh's cache)
+    vertices = (np.asarray(mesh.vertices, dtype=np.float64) - grid.origin) / grid.voxel_size
+    tri = vertices[np.asarray(mesh.faces)]
     # minima and maxima of the three vertices as elementwise operations: several times
     # faster than numpy's reductions over a short axis
     tmin = np.minimum(np.minimum(tri[:, 0], tri[:, 1]), tri[:, 2])
@@ -258,7 +261,8 @@ def surface_voxels(mesh: trimesh.Trimesh, grid: VoxelGrid, chunk: int = 1_000_00
     inner = ((corners - cell > inset) & (cell + 1 - corners > inset)
              & (cell >= 0) & (cell < grid.dim))
     c = cell[inner[:, 0] & inner[:, 1] & inner[:, 2]].astype(np.int64)
-    occ[c[:, 0], c[:, 1], c[:, 2]] = True
+    occ_flat = occ.reshape(-1)                  # a view: marking it marks occ
+    occ_flat[(c[:, 0] * grid.dim + c[:, 1]) * grid.dim + c[:, 2]] = True
     inner = (lo == hi) & (tmin - lo > inset) & (lo + 1 - tmax > inset)
     keep &= ~(inner[:, 0] & inner[:, 1] & inner[:, 2])
     tri, lo, hi = tri[keep], np.clip(lo[keep], 0, grid.dim - 1), np.clip(hi[keep], 0, grid.dim - 1)
@@ -278,20 +282,25 @@ def surface_voxels(mesh: trimesh.Trimesh, grid: VoxelGrid, chunk: int = 1_000_00
         start = stop
         owner = np.repeat(sel, counts[sel])
         local = np.arange(len(owner)) - np.repeat(np.cumsum(counts[sel]) - counts[sel], counts[sel])
+        # each pair's voxel, one coordinate at a time and as a flat index: the voxels
+        # already marked are dropped before anything else is computed for them
         ex = extent[owner]
-        cell = lo[owner] + np.stack([local // (ex[:, 1] * ex[:, 2]),
-                                     (local // ex[:, 2]) % ex[:, 1],
-                                     local % ex[:, 2]], axis=1)
-        centre = cell + 0.5
-        dist = np.abs(np.einsum("pd,pd->p", centre - tri[owner, 0], normal[owner]))
+        ez, eyz = ex[:, 2], ex[:, 1] * ex[:, 2]
+        i = local // eyz
+        j = (local - i * eyz) // ez
+        k = local - i * eyz - j * ez
+        cx, cy, cz = lo[owner, 0] + i, lo[owner, 1] + j, lo[owner, 2] + k
+        flat = (cx * grid.dim + cy) * grid.dim + cz
         # a pair whose voxel is already marked (by a triangle inside it, or an earlier
         # chunk) cannot change the answer: occupancy only ever turns on
-        near = ((dist <= (np.sqrt(3) / 2) * norm[owner] + 1e-12)
-                & ~occ[cell[:, 0], cell[:, 1], cell[:, 2]])
-        cell, owner, centre = cell[near], owner[near], centre[near]
+        todo = ~occ_flat[flat]
+        owner, flat = owner[todo], flat[todo]
+        centre = np.stack([cx[todo], cy[todo], cz[todo]], axis=1) + 0.5
+        dist = np.abs(np.einsum("pd,pd->p", centre - tri[owner, 0], normal[owner]))
+        near = dist <= (np.sqrt(3) / 2) * norm[owner] + 1e-12
+        owner, flat, centre = owner[near], flat[near], centre[near]
         hit = triangle_box_overlap(tri[owner], centre)
-        c = cell[hit]
-        occ[c[:, 0], c[:, 1], c[:, 2]] = True
+        occ_flat[flat[hit]] = True
     return occ
 
 

@@ -489,9 +489,15 @@ class _Sweep:
         return self.hand.finger_sweep_poses(f, self.spread, *self.joints(f, times), self.bases[f])
 
     def pose(self, f: int, t: float) -> np.ndarray:
-        """The same at one time (2, 4, 4), in plain floats (a halving's one query)."""
-        p, d = self.joints(f, t)
-        return self.hand.finger_link_poses(f, self.spread, float(p), float(d), self.bases[f])
+        """The same at one time (2, 4, 4), in plain floats (a halving's one query): the
+        arithmetic of :meth:`joints`, without numpy's cost on single numbers."""
+        t = min(float(t), float(self.stop[f]))
+        p, d = float(self.p0[f]), float(self.d0[f])
+        if self.p_on[f]:
+            p = min(p + t * self.vp, self.p_end)
+        if self.d_on[f]:
+            d = min(d + t * self.vd, self.d_end)
+        return self.hand.finger_link_poses(f, self.spread, p, d, self.bases[f])
 
     def on_grid(self, f: int, times: np.ndarray) -> np.ndarray:
         """:meth:`poses` at ``times`` = 1, 2, ... (the last one maybe short), from the
