@@ -361,7 +361,11 @@ def guarded_close(collider: ObjectCollider, pose, config: HandConfig,
     keypoint lay more than 0.11 mm from where :func:`auto_grasp` put it,
     ``benchmarks/bench_guarded_touch.py``); only the step ends after a first stop differ,
     since :func:`auto_grasp`'s later passes start where that bisection ended
-    (``tests/hand/test_motion.py`` compares the two).  It serves the guarded touches of
+    (``tests/hand/test_motion.py`` compares the two).  So a feature thinner than one step,
+    which both can pass over, may be caught by one and not the other: in 1 of 256
+    closings of pre-shaped hands on 32 YCB meshes and their table, a distal link that
+    touches a Lego brick only between 1.81 and 1.84 rad, caught here and passed over by
+    :func:`auto_grasp`.  It serves the guarded touches of
     :mod:`visuotactile.sensing.guarded_touch`, at 2.5 times less time a closing.
 
     Parameters
