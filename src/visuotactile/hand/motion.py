@@ -348,7 +348,7 @@ def guarded_close(collider: ObjectCollider, pose, config: HandConfig,
     each finger's travel swept in one batch.
 
     The paper's guarded moves close each finger until it stops on the object (Watkins-Valls
-    et al. 2019, Section IV), which is autoGrasp with the breakaway off.  :func:`auto_grasp`
+    et al. 2019, Section V), which is autoGrasp with the breakaway off.  :func:`auto_grasp`
     takes that closing pass by pass, all fingers together, and pays numpy's overhead on
     tiny arrays at every pass.  Here each finger's whole travel is laid out at once: its
     links' poses at every step end, one vectorised clearance bound
