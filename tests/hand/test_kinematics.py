@@ -114,15 +114,15 @@ def test_all_fingers_at_once_equal_each_finger():
 
 
 def test_a_finger_swept_at_once_equals_each_pose():
+    # a closing's joint values along a straight line in joint space, at three spreads
     hand = BarrettHand()
-    rng = np.random.default_rng(1)
-    for f in range(3):
-        spread = rng.uniform(0, np.pi)
-        p, d = rng.uniform(0, 2.4, 20), rng.uniform(0, 0.84, 20)
-        each = np.stack([hand.finger_link_poses(f, spread, p[k], d[k]) for k in range(20)])
-        np.testing.assert_allclose(hand.finger_sweep_poses(f, spread, p, d), each, atol=1e-15)
-        np.testing.assert_allclose(
-            hand.finger_sweep_poses(f, spread, p, d, hand.finger_base(f, spread)), each,
-            atol=1e-15)
+    p = np.linspace(0.0, hand.proximal_limits[1], 25)
+    d = np.minimum(p * hand.coupling, hand.distal_limits[1])
+    for f, spread in ((0, 0.3), (1, 1.7), (2, 2.9)):
+        one_by_one = np.stack([hand.finger_link_poses(f, spread, a, b) for a, b in zip(p, d)])
+        swept = hand.finger_sweep_poses(f, spread, p, d)
+        np.testing.assert_allclose(swept, one_by_one, atol=1e-15)
+        known_base = hand.finger_sweep_poses(f, spread, p, d, hand.finger_base(f, spread))
+        np.testing.assert_array_equal(known_base, swept)
     with pytest.raises(InputError, match="same length"):
         hand.finger_sweep_poses(0, 0.0, [0.1, 0.2], [0.1])
