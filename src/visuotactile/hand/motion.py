@@ -222,7 +222,6 @@ def auto_grasp(collider: ObjectCollider, pose, config: HandConfig, target: HandC
     link_ids = np.array([PROXIMAL_LINKS, DISTAL_LINKS]).T          # (finger, proximal/distal)
     tol = 0.5 * collider.threshold
     r_links = np.array([hand.proximal_radius, hand.distal_radius])
-    cap_half = np.array([0.5 * hand.proximal_link, 0.5 * (hand.distal_link - hand.distal_radius)])
     pairs = _finger_pairs(hand, spread)
     bases = [hand.finger_base(f, spread) for f in range(3)]
     joints0 = np.array([b[0] for b in bases])
@@ -245,9 +244,7 @@ def auto_grasp(collider: ObjectCollider, pose, config: HandConfig, target: HandC
         if last.get("key") != key:
             # kept for one state: a free step's links are the next state's
             local = hand.fingers_link_poses(spread, pp, dd, bases)
-            centre, axis = local[..., :3, 3], local[..., :3, 2]
-            reach = cap_half[None, :, None] * axis
-            last.update(key=key, links=(local, np.stack([centre - reach, centre + reach], axis=2)))
+            last.update(key=key, links=(local, _capsule_segments(hand, local)))
         return last["links"]
 
     def colliding(tau: float, which: np.ndarray, fingers: bool):
@@ -411,22 +408,23 @@ def guarded_close(collider: ObjectCollider, pose, config: HandConfig,
             if not hit.any():
                 continue
             before = gaps[k - 1] if k else np.zeros(len(ids))
-            sweep.stop[f] = _first_touch(collider, pose, sweep, f, moves,
+            sweep.stop[f] = _first_touch(collider, pose, sweep, f, moves, ids,
                                          (times[k - 1] if k else 0.0, times[k]),
                                          (before, gaps[k]),
                                          int(np.flatnonzero(unsure[k])[hit][0]), tol)
             break
     pairs = _finger_pairs(hand, spread=config.spread)
     if pairs:
-        _close_on_each_other(hand, sweep, pairs, tol)
+        _close_on_each_other(sweep, pairs, tol)
     return sweep.config()
 
 
-def _first_touch(collider, pose, sweep, f: int, moves, span, gaps, hit: int,
+def _first_touch(collider, pose, sweep, f: int, moves, ids, span, gaps, hit: int,
                  tol: float) -> float:
     """When finger ``f`` of :func:`guarded_close` first touches within one step, to ``tol``.
 
-    ``span`` = (t0, t1): the step's ends, t0 free and link ``moves[hit]`` touching at t1;
+    ``ids`` are the moving links (``moves`` of the finger's two);
+    ``span`` = (t0, t1): the step's ends, t0 free and link ``ids[hit]`` touching at t1;
     ``gaps`` = the moving links' clearance bounds at t0 and t1.  Halving as
     :func:`auto_grasp` does, with three savings that leave the answer as it is: no link can
     touch before it has moved as far as its bound at t0 (the halving starts there), a link
@@ -435,7 +433,6 @@ def _first_touch(collider, pose, sweep, f: int, moves, span, gaps, hit: int,
     at its upper end moves less than ``tol`` across it.
     """
     travel = sweep.link_travel[f, moves]
-    ids = np.array([PROXIMAL_LINKS, DISTAL_LINKS]).T[f, moves]
     (t0, t1), (g0, g1) = span, gaps
     lo, hi = min(t0 + max(float(np.min(g0 / travel)), 0.0), t1), t1
     while (hi - lo) * travel[hit] > tol:
@@ -521,19 +518,17 @@ class _Sweep:
                           np.array(d, dtype=np.float64))
 
 
-def _close_on_each_other(hand, sweep: _Sweep, pairs, tol: float) -> None:
+def _close_on_each_other(sweep: _Sweep, pairs, tol: float) -> None:
     """Stop fingers of :func:`guarded_close` (``sweep.stop``, in place) where they meet
     another finger first: the earliest meeting first, each finger held once it stopped."""
+    hand = sweep.hand
     idx = np.array(_link_pairs((i, j) for i, j, _ in pairs))
     radii = np.array([hand.proximal_radius, hand.distal_radius])
     reach = radii[idx[:, 1]] + radii[idx[:, 3]]
-    cap_half = np.array([0.5 * hand.proximal_link,
-                         0.5 * (hand.distal_link - hand.distal_radius)])[:, None]
 
     def overlapping(links: np.ndarray) -> np.ndarray:
         """Whether each row's two capsules overlap, for links (N, 3, 2, 4, 4): (N, rows)."""
-        centre, axis = links[..., :3, 3], links[..., :3, 2]
-        ends = np.stack([centre - cap_half * axis, centre + cap_half * axis], axis=-2)
+        ends = _capsule_segments(hand, links)
         a, b = ends[:, idx[:, 0], idx[:, 1]], ends[:, idx[:, 2], idx[:, 3]]
         dist = segment_distances(a[..., 0, :].reshape(-1, 3), a[..., 1, :].reshape(-1, 3),
                                  b[..., 0, :].reshape(-1, 3), b[..., 1, :].reshape(-1, 3))
@@ -758,6 +753,15 @@ def _finger_pairs(hand, spread: float):
         half = r / sin + r
         out.append((i, j, ((ti, half), (tj, half))))
     return out
+
+
+def _capsule_segments(hand, links: np.ndarray) -> np.ndarray:
+    """The axis segments (..., 2, 3) of finger capsules posed by ``links`` (..., 2, 4, 4),
+    the proximal link's and the distal link's last: its two ends on the second-last axis."""
+    cap_half = np.array([0.5 * hand.proximal_link,
+                         0.5 * (hand.distal_link - hand.distal_radius)])[:, None]
+    centre, axis = links[..., :3, 3], links[..., :3, 2]
+    return np.stack([centre - cap_half * axis, centre + cap_half * axis], axis=-2)
 
 
 def _link_pairs(pairs) -> list:
