@@ -36,6 +36,13 @@ Ciocarlie and Allen, "Hand posture subspaces for dexterous robotic grasping", IJ
   without a table the rolls are measured from an arbitrary frame about the approach;
 * **the approach from straight above** the table, at rolls 30 degrees apart, besides the
   lattice's (:func:`candidate_hands`): a robot's first choice for an object lying flat;
+* **aims along an elongated object** (:func:`aim_points`): from straight above, the hand is
+  also aimed at points along the long axis of the object's footprint on the table, not
+  only at its centre of mass, with the fingers closing across that axis.  A long tool's
+  centre of mass often lies where it cannot be held (a spatula's blade, a fork's neck),
+  while its handle can; GraspIt!'s own planner searches the hand's position as well as its
+  direction (Miller and Allen 2004), and samplers of antipodal grasps aim at points all
+  over the surface (ten Pas et al., "Grasp pose detection in point clouds", IJRR 2017);
 * the start moves back by as far as a pre-shaped finger reaches ahead of the palm
   (:func:`standoff`), so no link starts inside the object;
 * **sliding pinches** (:data:`TABLE_SLIDES`): at these pre-shapes each approach whose
@@ -57,6 +64,7 @@ from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
+import trimesh
 
 from ..errors import InputError
 from ..hand.motion import approach_to_contact, auto_grasp, can_slide, slide_grasp
@@ -69,7 +77,8 @@ from .table import TABLE_TOLERANCE, check_plane, hand_clearance, table_feasible,
 __all__ = ["Grasp", "fibonacci_sphere", "plan_grasps", "grasp_from_approach", "candidate_hands",
            "table_roll", "fingertip_closing_rise", "preshape_config", "standoff",
            "DEFAULT_SPREADS", "DEFAULT_ROLLS", "DEFAULT_PRESHAPES", "TABLE_PRESHAPES",
-           "TABLE_SLIDES", "SLIDE_SPREADS"]
+           "TABLE_SLIDES", "SLIDE_SPREADS", "aim_points", "AIM_SPACING", "AIM_STEPS",
+           "AIM_ELONGATION"]
 
 #: spreads of fingers 1 and 2 tried at every approach: opposed, spherical, 45 degrees, T
 DEFAULT_SPREADS = (0.0, np.pi / 4.0, np.pi / 3.0, np.pi / 2.0)
@@ -98,6 +107,19 @@ SLIDE_SPREADS = (0.0, np.pi / 4.0)
 #: approach within 60 degrees tried), all but 2 of 45 came from straight above, those 2 from
 #: 10 degrees off it
 _SLIDE_COS = float(np.cos(np.radians(15.0)))
+#: spacing of the aim points along an elongated object's long axis (:func:`aim_points`),
+#: metres: about a fingertip's width, so neighbouring aims put the fingers on different parts
+AIM_SPACING = 0.03
+#: aim points on each side of the centre of mass, at most
+AIM_STEPS = 2
+#: a footprint at least this many times as long as it is wide is aimed along
+AIM_ELONGATION = 2.0
+#: an aim point stays this far inside the footprint's ends, metres (a fingertip's radius and
+#: a finger's half width: the fingers close on the object, not past its end)
+_AIM_MARGIN = 0.02
+#: rolls tried at an aim point, from the one whose fingers close straight across the long
+#: axis: a pinch holds a bar within its friction cone (about 20 degrees at mu 0.4)
+_AIM_ROLLS = (-np.pi / 6.0, 0.0, np.pi / 6.0)
 #: an approach within this sine of the table normal is "from above": no roll turns its
 #: closing plane towards the table, and the rolls keep the arbitrary frame
 _VERTICAL_SINE = 0.1
@@ -325,20 +347,23 @@ def grasp_from_approach(collider: ObjectCollider, direction, roll: float, spread
 
 
 def _grasps_from_approach(collider, direction, roll, spread, center, radius, obstacles,
-                          preshape, slides) -> list:
+                          preshape, slides, aim=None) -> list:
     """:func:`grasp_from_approach` for each of ``slides`` (None: the palm held still), the
-    approach made once for all of them: ``[Grasp or None]``, one per entry."""
+    approach made once for all of them: ``[Grasp or None]``, one per entry.  ``aim``: the
+    point the approach is aimed at and the object's largest distance from it, if not its
+    centre of mass (:func:`aim_points`); the quality is the centre of mass's either way."""
     if center is None or radius is None:
         center, radius = object_frame(collider.mesh)
+    target, reach = (center, radius) if aim is None else aim
     direction = np.asarray(direction, dtype=np.float64)
     direction = direction / np.linalg.norm(direction)
     shaped = preshape_config(spread, preshape)
     # the whole hand starts outside the sphere of the object's largest radius
     back = standoff(collider.hand, shaped)
-    start = palm_pose_from_approach(center + direction * (radius + back), -direction, roll)
+    start = palm_pose_from_approach(target + direction * (reach + back), -direction, roll)
     moving = collider if obstacles is None else obstacles
     pose, touched = approach_to_contact(moving, start, shaped,
-                                        max_distance=2.0 * radius + back)
+                                        max_distance=2.0 * reach + back)
     if not touched:
         return [None] * len(slides)
     landed, out = pose, []
@@ -361,6 +386,110 @@ def _grasps_from_approach(collider, direction, roll, spread, center, radius, obs
         out.append(Grasp(pose, config, contacts, quality,
                          preshape=shaped if float(preshape) != 0.0 else None, slide=slide))
     return out
+
+
+def aim_points(mesh, plane, center=None, spacing: float = AIM_SPACING,
+               steps: int = AIM_STEPS, elongation: float = AIM_ELONGATION):
+    """Points along an elongated object's long axis that a hand from above is aimed at.
+
+    The object's footprint is its vertices projected on the table; its long axis is that of
+    the footprint's smallest enclosing rectangle (trimesh's ``oriented_bounds_2D``).  Where
+    the rectangle is at least ``elongation`` times as long as it is wide, the points lie on
+    the line through the centre of mass along that axis, ``spacing`` apart on either side of
+    it (``steps`` at most on each), and no nearer the footprint's ends than a finger's half
+    width and a fingertip's radius.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+        The object planned on.
+    plane : (4,) float
+        The table ``n . p + d = 0``, unit ``n`` up.
+    center : (3,) float, optional
+        The object's centre of mass (:func:`visuotactile.grasping.quality.object_frame`).
+    spacing : float
+        Metres between neighbouring points.
+    steps : int
+        Points on each side of the centre of mass, at most.
+    elongation : float
+        Length over width of the footprint below which there are none.
+
+    Returns
+    -------
+    points : (k, 3) float
+        The aim points (the centre of mass itself is not among them; ``k`` may be 0).
+    axis : (3,) float
+        The long axis, a unit vector in the table plane.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> bar = trimesh.creation.box([0.20, 0.02, 0.02])
+    >>> bar = bar.apply_translation([0.0, 0.0, 0.01])
+    >>> pts, axis = aim_points(bar, np.array([0.0, 0.0, 1.0, 0.0]))
+    >>> np.round(pts[:, 0], 3).tolist(), np.round(np.abs(axis), 3).tolist()
+    ([-0.06, -0.03, 0.03, 0.06], [1.0, 0.0, 0.0])
+    """
+    plane = check_plane(plane)
+    n = plane[:3]
+    if center is None:
+        center, _ = object_frame(mesh)
+    center = np.asarray(center, dtype=np.float64)
+    # an orthonormal basis of the table plane
+    e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n, e1)
+    flat = (np.asarray(mesh.vertices, dtype=np.float64) - center) @ np.stack([e1, e2], 1)
+    none = np.zeros((0, 3)), e1
+    if len(flat) < 3:
+        return none
+    try:
+        transform, extents = trimesh.bounds.oriented_bounds_2D(flat)
+    except Exception:             # a degenerate footprint (every vertex on one line)
+        return none
+    long_side = int(np.argmax(extents))
+    if extents[long_side] < elongation * max(float(extents[1 - long_side]), 1e-9):
+        return none
+    # the rectangle's long side, back in the plane's basis (the transform rotates into it)
+    u2 = np.asarray(transform, dtype=np.float64)[long_side, :2]
+    u2 = u2 / np.linalg.norm(u2)
+    axis = u2[0] * e1 + u2[1] * e2
+    if axis[np.argmax(np.abs(axis))] < 0:       # one sign for either way along the axis
+        axis, u2 = -axis, -u2
+    along = flat @ u2
+    lo, hi = float(along.min()) + _AIM_MARGIN, float(along.max()) - _AIM_MARGIN
+    ts = [k * spacing for k in range(-int(steps), int(steps) + 1)
+          if k != 0 and lo <= k * spacing <= hi]
+    return center + np.outer(ts, axis), axis
+
+
+def _aimed_hands(mesh, center, plane, spreads, preshapes, slides, hand: BarrettHand):
+    """The approaches from straight above aimed at :func:`aim_points`: ``(aim, roll,
+    spread, preshape)``, ``aim`` the point and the object's largest distance from it.
+
+    They are the pinches' postures only: the spreads of :data:`SLIDE_SPREADS` and the
+    pre-shapes of ``slides``.  Aimed every 15 mm along 6 training meshes lying on a table (a
+    knife, a screwdriver, a spoon, a spatula, a wrench and scissors; 2 stable poses each,
+    every spread and pre-shape tried, every force-closure grasp lifted at friction 0.6), 187
+    of the 195 grasps that held were at spreads 0 and 45 degrees and none at the 1.5 rad
+    pre-shape (docs/results/grasping/failure_analysis.md, seventh pass)."""
+    spreads = [s for s in spreads if any(np.isclose(s, t) for t in SLIDE_SPREADS)]
+    preshapes = [p for p in preshapes if any(np.isclose(p, t) for t in slides)]
+    points, axis = aim_points(mesh, plane, center, AIM_SPACING, AIM_STEPS, AIM_ELONGATION)
+    if not len(points) or not spreads or not preshapes:
+        return
+    direction = plane[:3]
+    # the roll whose palm x axis (the closing plane's normal) lies along the long axis,
+    # measured as table_roll measures rolls
+    frame = palm_pose_from_approach(np.zeros(3), -direction, 0.0)
+    across = float(np.arctan2(axis @ frame[:3, 1], axis @ frame[:3, 0]))
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    for point in points:
+        reach = float(np.linalg.norm(vertices - point, axis=1).max())
+        for roll in _AIM_ROLLS:
+            for spread in spreads:
+                for preshape in preshapes:
+                    yield (point, reach), across + roll, spread, preshape
 
 
 def candidate_hands(center, radius: float, n_directions: int, rolls, spreads, preshapes,
@@ -416,7 +545,7 @@ def candidate_hands(center, radius: float, n_directions: int, rolls, spreads, pr
 def plan_grasps(mesh, n_directions: int = 32, spreads=DEFAULT_SPREADS, rolls=DEFAULT_ROLLS,
                 hand: BarrettHand | None = None, collider: ObjectCollider | None = None,
                 ranking: Optional[str] = None, observed=None, table=None, seed=0,
-                preshapes=None, slides=None):
+                preshapes=None, slides=None, aim: bool = True):
     """Plan grasps on a mesh or a completion and rank them, best first.
 
     Parameters
@@ -454,6 +583,9 @@ def plan_grasps(mesh, n_directions: int = 32, spreads=DEFAULT_SPREADS, rolls=DEF
     slides : sequence of float, optional
         The pre-shapes at which approaches are also closed sliding the fingertips along the
         table (module docstring); default :data:`TABLE_SLIDES`; ignored without a table.
+    aim : bool
+        With a table, also approach from straight above aimed at points along an elongated
+        object's long axis (:func:`aim_points`; module docstring).
 
     Returns
     -------
@@ -487,18 +619,22 @@ def plan_grasps(mesh, n_directions: int = 32, spreads=DEFAULT_SPREADS, rolls=DEF
     obstacles = None
     if plane is not None:
         obstacles = ObjectCollider([collider.mesh, table_slab(plane, center)], hand)
+    starts = [(direction, roll, spread, preshape, None) for direction, roll, spread, preshape,
+              skipped in candidate_hands(center, radius, n_directions, rolls, spreads,
+                                         preshapes, hand, plane) if not skipped]
+    if plane is not None and aim:
+        starts += [(plane[:3], roll, spread, preshape, target) for target, roll, spread, preshape
+                   in _aimed_hands(collider.mesh, center, plane, spreads, preshapes, slides,
+                                              hand)]
     grasps = []
-    for direction, roll, spread, preshape, skipped in candidate_hands(
-            center, radius, n_directions, rolls, spreads, preshapes, hand, plane):
-        if skipped:
-            continue
+    for direction, roll, spread, preshape, target in starts:
         ways = [None]
         if (plane is not None and float(np.dot(direction, plane[:3])) >= _SLIDE_COS
                 and any(np.isclose(spread, s) for s in SLIDE_SPREADS)
                 and any(np.isclose(preshape, s) for s in slides)):
             ways.append(plane)
         for g in _grasps_from_approach(collider, direction, roll, spread, center, radius,
-                                       obstacles, preshape, ways):
+                                       obstacles, preshape, ways, aim=target):
             # the table stops the hand as the object does: fingertips that come to rest on
             # the table and then close onto the object make a grasp a robot makes (fingers
             # sliding in along the table top); one that touches only the table is none.  A
