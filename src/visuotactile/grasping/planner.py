@@ -39,8 +39,8 @@ Ciocarlie and Allen, "Hand posture subspaces for dexterous robotic grasping", IJ
 * **aims along an elongated object** (:func:`aim_points`): from straight above, the hand is
   also aimed at points along the long axis of the object's footprint on the table, not
   only at its centre of mass, with the fingers closing across that axis.  A long tool's
-  centre of mass often lies where it cannot be held (a spatula's blade, a fork's neck),
-  while its handle can; GraspIt!'s own planner searches the hand's position as well as its
+  centre of mass can lie where no pinch holds it (on a spatula's wide, thin blade), while
+  its handle can be pinched; GraspIt!'s own planner searches the hand's position as well as its
   direction (Miller and Allen 2004), and samplers of antipodal grasps aim at points all
   over the surface (ten Pas et al., "Grasp pose detection in point clouds", IJRR 2017);
 * the start moves back by as far as a pre-shaped finger reaches ahead of the palm
