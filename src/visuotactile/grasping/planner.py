@@ -463,7 +463,7 @@ def aim_points(mesh, plane, center=None, spacing: float = AIM_SPACING,
     return center + np.outer(ts, axis), axis
 
 
-def _aimed_hands(mesh, center, plane, spreads, preshapes, slides, hand: BarrettHand):
+def _aimed_hands(mesh, center, plane, spreads, preshapes, slides):
     """The approaches from straight above aimed at :func:`aim_points`: ``(aim, roll,
     spread, preshape)``, ``aim`` the point and the object's largest distance from it.
 
@@ -624,8 +624,7 @@ def plan_grasps(mesh, n_directions: int = 32, spreads=DEFAULT_SPREADS, rolls=DEF
                                          preshapes, hand, plane) if not skipped]
     if plane is not None and aim:
         starts += [(plane[:3], roll, spread, preshape, target) for target, roll, spread, preshape
-                   in _aimed_hands(collider.mesh, center, plane, spreads, preshapes, slides,
-                                              hand)]
+                   in _aimed_hands(collider.mesh, center, plane, spreads, preshapes, slides)]
     grasps = []
     for direction, roll, spread, preshape, target in starts:
         ways = [None]
