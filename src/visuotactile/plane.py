@@ -24,6 +24,7 @@ import trimesh
 from .errors import InputError
 
 __all__ = ["TABLE_THICKNESS", "TABLE_SIZE", "check_plane", "plane_height", "plane_in_frame",
+           "frame_with_z",
            "table_box_pose", "table_slab"]
 
 #: thickness of a simulated table top, metres
@@ -83,8 +84,9 @@ def plane_in_frame(plane, transform) -> np.ndarray:
     return np.r_[T[:3, :3].T @ p[:3], float(p[:3] @ T[:3, 3] + p[3])]
 
 
-def _frame_with_z(z) -> np.ndarray:
-    """A rotation whose third column is the unit vector ``z``."""
+def frame_with_z(z) -> np.ndarray:
+    """A rotation whose third column is the unit vector ``z`` (its first two columns: an
+    orthonormal basis of the plane normal to it)."""
     helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     x = np.cross(helper, z)
     x /= np.linalg.norm(x)
@@ -98,7 +100,7 @@ def table_box_pose(plane, center, thickness: float = TABLE_THICKNESS) -> np.ndar
     p = check_plane(plane)
     c = np.asarray(center, dtype=np.float64).reshape(3)
     T = np.eye(4)
-    T[:3, :3] = _frame_with_z(p[:3])
+    T[:3, :3] = frame_with_z(p[:3])
     T[:3, 3] = c - (float(c @ p[:3] + p[3]) + 0.5 * thickness) * p[:3]
     return T
 

@@ -70,6 +70,7 @@ from ..errors import InputError
 from ..hand.motion import approach_to_contact, auto_grasp, can_slide, slide_grasp
 from ..hand.collision import Contacts, ObjectCollider
 from ..hand.kinematics import BarrettHand, HandConfig, palm_pose_from_approach
+from ..plane import frame_with_z
 from .quality import GraspQuality, grasp_quality, object_frame
 from .ranking import parse_ranking, rank_grasps
 from .table import TABLE_TOLERANCE, check_plane, hand_clearance, table_feasible, table_slab
@@ -306,8 +307,15 @@ def table_roll(direction, plane) -> float:
     norm = float(np.linalg.norm(across))
     if norm < _VERTICAL_SINE:
         return 0.0
-    frame = palm_pose_from_approach(np.zeros(3), z, 0.0)
-    return float(np.arctan2(across @ frame[:3, 1], across @ frame[:3, 0]))
+    return _roll_towards(z, across)
+
+
+def _roll_towards(approach, vector) -> float:
+    """The roll about ``approach`` (the palm's +z) that turns the palm's x axis, the normal
+    of the fingers' closing plane at spread 0, towards ``vector``
+    (:func:`visuotactile.hand.kinematics.palm_pose_from_approach`'s rolls)."""
+    frame = palm_pose_from_approach(np.zeros(3), approach, 0.0)
+    return float(np.arctan2(vector @ frame[:3, 1], vector @ frame[:3, 0]))
 
 
 def grasp_from_approach(collider: ObjectCollider, direction, roll: float, spread: float,
@@ -431,14 +439,12 @@ def aim_points(mesh, plane, center=None, spacing: float = AIM_SPACING,
     ([-0.06, -0.03, 0.03, 0.06], [1.0, 0.0, 0.0])
     """
     plane = check_plane(plane)
-    n = plane[:3]
     if center is None:
         center, _ = object_frame(mesh)
     center = np.asarray(center, dtype=np.float64)
-    # an orthonormal basis of the table plane
-    e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(n, e1)
+    # an orthonormal basis of the table plane (negated: the basis the benchmarks of
+    # docs/results/grasping were run with, to the last bit; the axis's sign is fixed below)
+    e1, e2 = -frame_with_z(plane[:3])[:, :2].T
     flat = (np.asarray(mesh.vertices, dtype=np.float64) - center) @ np.stack([e1, e2], 1)
     none = np.zeros((0, 3)), e1
     if len(flat) < 3:
@@ -478,11 +484,8 @@ def _aimed_hands(mesh, center, plane, spreads, preshapes, slides):
     points, axis = aim_points(mesh, plane, center, AIM_SPACING, AIM_STEPS, AIM_ELONGATION)
     if not len(points) or not spreads or not preshapes:
         return
-    direction = plane[:3]
-    # the roll whose palm x axis (the closing plane's normal) lies along the long axis,
-    # measured as table_roll measures rolls
-    frame = palm_pose_from_approach(np.zeros(3), -direction, 0.0)
-    across = float(np.arctan2(axis @ frame[:3, 1], axis @ frame[:3, 0]))
+    # the roll whose palm x axis (the closing plane's normal) lies along the long axis
+    across = _roll_towards(-plane[:3], axis)
     vertices = np.asarray(mesh.vertices, dtype=np.float64)
     for point in points:
         reach = float(np.linalg.norm(vertices - point, axis=1).max())
