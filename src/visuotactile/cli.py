@@ -347,6 +347,10 @@ def _add_grasp(sub) -> None:
                    help="how the --moves guarded moves are chosen for cnn (hand and live "
                         "protocols): random (the paper's, default), candidates, uncertainty "
                         "or oracle, as in 'evaluate --touch-policy'")
+    g.add_argument("--touch-focus", choices=["grasps"], default=None,
+                   help="with --touch-policy uncertainty: weigh what each move would test by "
+                        "its nearness to the contacts of the grasps planned on the completion "
+                        "so far (touch where the fingers will close)")
     g.add_argument("--setup", choices=["tabletop", "floating"], default="tabletop",
                    help="tabletop: each object stands on a table in a stable pose, a camera "
                         "0.5-1.2 m away looks down 30-45 deg, grasps into the table are "

@@ -265,3 +265,29 @@ def test_closing_fingers_count_where_they_close_through_uncertainty():
         # fingers closing through empty space add nothing; through undecided space, bits
         assert gain[0] < 0.1 and gain[1] > 2.0, (kind, gain)
     assert score_moves([move], grid=grid, probabilities=p).contact[0] > 0.99
+
+
+def test_a_focus_sends_the_move_where_it_weighs_the_uncertainty():
+    """Both halves of the back are equally unsure; the focus picks the half that counts."""
+    grid = VoxelGrid(center=np.array([0.0, 0.0, 1.0]), voxel_size=0.003)
+    p = np.zeros(grid.shape, np.float32)
+    p[4:36, 4:36, 10:20] = 1.0
+    p[4:36, 4:36, 20:30] = 0.5
+    moves = candidate_moves(grid=grid, probabilities=p, n=64, seed=0)
+    for side in ("left", "right"):
+        focus = np.full(grid.shape, 0.1, np.float32)
+        if side == "left":
+            focus[:18] = 1.0
+        else:
+            focus[22:] = 1.0
+        i, scores = choose_move("uncertainty", moves, grid=grid, probabilities=p, focus=focus)
+        x = grid.points_to_indices(scores.landing[i:i + 1])[0, 0]
+        assert (x < 18) if side == "left" else (x >= 22)
+    # a focus of ones is no focus
+    plain = score_moves(moves, grid=grid, probabilities=p)
+    ones = score_moves(moves, grid=grid, probabilities=p, focus=np.ones(grid.shape))
+    np.testing.assert_allclose(ones.score, plain.score, rtol=1e-6)
+    with pytest.raises(InputError, match="focus must be non-negative"):
+        score_moves(moves, grid=grid, probabilities=p, focus=-np.ones(grid.shape))
+    with pytest.raises(InputError, match="grid's shape"):
+        score_moves(moves, grid=grid, probabilities=p, focus=np.ones((4, 4, 4)))

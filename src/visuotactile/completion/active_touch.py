@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -144,7 +144,8 @@ def explore_view(view, scene, policy: str, n_moves: int, method: str = "cnn",
                  method_options: Optional[dict] = None, n_candidates: int = N_CANDIDATES,
                  seed=0, contact_error: float = 0.003,
                  oracle_candidates: int = ORACLE_CANDIDATES, first=None,
-                 score_options: Optional[dict] = None, free_space: bool = False) -> list:
+                 score_options: Optional[dict] = None, free_space: bool = False,
+                 focus: Optional[Callable] = None) -> list:
     """Explore one simulated view with ``n_moves`` guarded moves chosen by a policy.
 
     Parameters
@@ -181,6 +182,11 @@ def explore_view(view, scene, policy: str, n_moves: int, method: str = "cnn",
         Give every completion after the first the volumes the moves so far swept
         (``complete(..., sweeps=)``; a move that missed carves too).  Only for the methods
         that take them (:data:`visuotactile.completion.base.SWEEP_METHODS`).
+    focus : callable, optional
+        ``uncertainty``: called with the completion before each move, it returns the
+        weights of its voxels' worth (:func:`visuotactile.sensing.active.score_moves`'s
+        ``focus``), e.g. near the contacts of the grasps planned on it
+        (:func:`visuotactile.grasping.touch_focus.grasp_focus`).
 
     Returns
     -------
@@ -218,8 +224,9 @@ def explore_view(view, scene, policy: str, n_moves: int, method: str = "cnn",
                 raise InputError(f"the uncertainty policy needs a method with occupancy "
                                  f"probabilities (cnn); {completion.method} has none")
             moves = candidate_moves(completion, n_candidates, seed=cand_seed, table=table)
+            weights = focus(completion) if focus is not None and policy == "uncertainty" else None
             i, scores = choose_move(policy, moves, completion, seed=rng, touched=tactile,
-                                    **{"table": table, **(score_options or {})})
+                                    **{"table": table, "focus": weights, **(score_options or {})})
             move = moves[i]
             score = None if scores is None else float(scores.score[i])
             chosen_s = time.perf_counter() - t0

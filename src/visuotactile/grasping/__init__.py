@@ -13,6 +13,8 @@ which sensing uses too; the grasping stages, one module each:
 * :mod:`.execution` - the paper's execution protocol and its pose and joint errors;
 * :mod:`.lift` - a MuJoCo lift test on a CoACD decomposition (physics imported lazily);
 * :mod:`.statistics` - Wilson intervals of lift success and McNemar's paired test;
+* :mod:`.touch_focus` - where a guarded touch is worth most to a grasp (near the planned
+  grasps' contacts), which weighs active touch's scores;
 * :mod:`.evaluate` - ``visuotactile grasp evaluate`` (Tables III, IV and V);
 * :mod:`.plan` - grasps for a user's data: ranked grasps on a completion, in the user's
   frame, with the network's confidence (``visuotactile grasp plan``).

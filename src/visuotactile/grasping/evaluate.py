@@ -37,6 +37,7 @@ the failures, and the truth's own failures are the planner's and the hand's.
 """
 from __future__ import annotations
 
+import functools
 import statistics
 import sys
 import time
@@ -55,7 +56,8 @@ from .quality import FRICTION, object_frame
 
 __all__ = ["evaluate_grasps", "grasp_case", "summarize_grasps", "lifts_per_object",
            "paired_lifts", "grasp_markdown", "run_cli", "tabletop_views", "trial_friction",
-           "ALL_METHODS", "N_LIFTS", "SETUPS", "FRICTION_RANGE", "TRUTH"]
+           "ALL_METHODS", "N_LIFTS", "SETUPS", "FRICTION_RANGE", "TRUTH", "TOUCH_FOCI",
+           "check_touch_focus"]
 
 ALL_METHODS = ("cnn", "depth-cnn", "partial", "convex-hull", "gpis")
 #: grasps executed per completion, best first
@@ -71,6 +73,9 @@ BASELINE = "cnn"
 TRUTH = "truth"
 #: where the object is: standing on a table (issue 19) or floating (the paper's 726 poses)
 SETUPS = ("tabletop", "floating")
+#: what ``--touch-focus`` can weigh the uncertainty policy's scores by
+#: (:mod:`visuotactile.grasping.touch_focus`)
+TOUCH_FOCI = ("grasps",)
 #: friction coefficients of the lift trials are drawn uniformly from this range
 FRICTION_RANGE = (0.3, 0.6)
 #: the table-top camera: distance to the object (m) and angle it looks down at (degrees)
@@ -421,7 +426,8 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
                     workers: Optional[int] = None, address: Optional[str] = None,
                     n_lifts: int = N_LIFTS, ranking=None, setup: str = "tabletop",
                     touch_policy: Optional[str] = None,
-                    method_options: Optional[dict] = None, free_space: bool = False) -> dict:
+                    method_options: Optional[dict] = None, free_space: bool = False,
+                    touch_focus: Optional[str] = None) -> dict:
     """Plan on every method's completion of simulated views and execute on the truth.
 
     Parameters
@@ -472,6 +478,10 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
         :func:`visuotactile.completion.active_touch.explore_view`, which then makes the
         moves for the methods that take touches and give probabilities (``cnn``); the
         others keep the random moves.  Each case records its ``touch_policy``.
+    touch_focus : {"grasps"}, optional
+        With the ``uncertainty`` policy on a table: weigh what each move would test by its
+        nearness to the contacts of the grasps planned on the completion so far
+        (:func:`visuotactile.grasping.touch_focus.grasp_focus`); None, the whole shape alike.
     method_options : dict, optional
         Method name -> keywords of :func:`visuotactile.completion.complete` for it (the
         weights, ``symmetric``; :func:`visuotactile.completion.command.network_options`),
@@ -518,6 +528,7 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
         if sensing.touch_model != "hand":
             raise InputError("a touch policy chooses guarded moves of the hand: use it with "
                              "--protocol hand or live")
+    check_touch_focus(touch_focus, touch_policy)
     if progress is None:
         progress = sys.stderr.isatty()
     check_engine(engine, workers, address)
@@ -527,7 +538,7 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
     tasks = [dict(oi=oi, name=name, mesh=mesh, views=views, seed=seed, sensing=sensing,
                   methods=methods, n_execute=n_execute, n_directions=n_directions,
                   lift=lift, cache_dir=cache_dir, n_lifts=n_lifts, ranking=ranking,
-                  setup=setup, touch_policy=touch_policy,
+                  setup=setup, touch_policy=touch_policy, touch_focus=touch_focus,
                   method_options=method_options or {}, free_space=free_space,
                   split=split_lookup.get(name, "unseen_mesh"),
                   done={k: c for k, c in done.items() if k[0] == name},
@@ -557,6 +568,8 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
         config.update(moves=moves, contact_error=contact_error)
         if touch_policy is not None:
             config.update(touch_policy=touch_policy)
+        if touch_focus is not None:
+            config.update(touch_focus=touch_focus)
         if free_space:
             config.update(free_space=True)
     from ..completion.command import network_config
@@ -657,7 +670,7 @@ def tabletop_views(name, mesh, n_views: int, seed=0, sensing=None, scene=None,
 def _grasp_object(oi, name, mesh, views, seed, sensing, methods, n_execute, n_directions,
                   lift, cache_dir, split, done, on_view=None, n_lifts=1, ranking=None,
                   setup: str = "tabletop", touch_policy=None, method_options=None,
-                  free_space: bool = False) -> list:
+                  free_space: bool = False, touch_focus=None) -> list:
     """The cases of every view and method of one object (a task of :func:`evaluate_grasps`,
     whose arguments these are); ``on_view`` is called with them after each view."""
     from ..completion import complete
@@ -719,8 +732,12 @@ def _grasp_object(oi, name, mesh, views, seed, sensing, methods, n_execute, n_di
                 elapsed = time.perf_counter() - t0
                 if touch_policy not in (None, "random") and method != "depth-cnn" \
                         and c.probabilities is not None:
+                    focus = None
+                    if touch_focus == "grasps":
+                        from .touch_focus import grasp_focus
+                        focus = functools.partial(grasp_focus, table=table)
                     c, touches, policy = _explored(view, scene, touch_policy, sensing, method,
-                                                   seed, options, free_space)
+                                                   seed, options, free_space, focus)
                 shape, elapsed = c.mesh, float(c.timings.get("total", elapsed))
             row = {"mesh": name, "view": view.view, "method": method, "split": split,
                    "time_s": elapsed, "mass_kg": mass, "mass_source": mass_source}
@@ -740,17 +757,29 @@ def _grasp_object(oi, name, mesh, views, seed, sensing, methods, n_execute, n_di
 
 
 def _explored(view, scene, policy, sensing, method, seed, options=None,
-              free_space: bool = False) -> tuple:
+              free_space: bool = False, focus=None) -> tuple:
     """The completion after the view's guarded moves, chosen by ``policy`` and made on the
     true object (:func:`visuotactile.completion.active_touch.explore_view`; ``options`` are
-    the method's; ``free_space`` gives it what the moves swept): the completion, its
-    contacts and the policy."""
+    the method's; ``free_space`` gives it what the moves swept; ``focus`` weighs the
+    uncertainty): the completion, its contacts and the policy."""
     from ..completion.active_touch import explore_view
 
     last = explore_view(view, scene, policy, sensing.moves[1], method=method, seed=seed,
                         contact_error=sensing.contact_error, method_options=options,
-                        free_space=free_space)[-1]
+                        free_space=free_space, focus=focus)[-1]
     return last.completion, last.tactile, policy
+
+
+def check_touch_focus(focus, policy) -> None:
+    """Raise :class:`InputError` unless ``focus`` is None or one of :data:`TOUCH_FOCI`,
+    asked of the ``uncertainty`` policy (the only one that weighs what a move tests)."""
+    if focus is None:
+        return
+    if focus not in TOUCH_FOCI:
+        raise InputError(f"unknown touch focus {focus!r}; expected one of {', '.join(TOUCH_FOCI)}")
+    if policy != "uncertainty":
+        raise InputError(f"--touch-focus weighs the uncertainty policy's scores: use it with "
+                         f"--touch-policy uncertainty (got {policy or 'random'})")
 
 
 def run_cli(args) -> int:
@@ -805,6 +834,10 @@ def run_cli(args) -> int:
             raise InputError("--touch-policy chooses guarded moves of the hand: use it with "
                              "--protocol hand or live")
         config.update(touch_policy=touch_policy)
+    touch_focus = getattr(args, "touch_focus", None)
+    check_touch_focus(touch_focus, touch_policy)
+    if touch_focus is not None:                 # and those from before --touch-focus
+        config.update(touch_focus=touch_focus)
     free_space = bool(getattr(args, "free_space", False))
     if free_space:
         if protocol not in ("hand", "live"):
@@ -836,7 +869,8 @@ def run_cli(args) -> int:
                              protocol=protocol, moves=moves, engine=engine,
                              workers=workers, address=address, n_lifts=n_lifts,
                              ranking=ranking, setup=setup, touch_policy=touch_policy,
-                             method_options=method_options, free_space=free_space)
+                             method_options=method_options, free_space=free_space,
+                             touch_focus=touch_focus)
     if not result["cases"]:
         save.finish()
         raise InputError(f"no view of the {len(objects)} meshes in {args.meshes} passed the "

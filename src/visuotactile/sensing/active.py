@@ -31,7 +31,8 @@ the hand instead of single points:
   (:func:`contact_value`).  On procedural objects (not the YCB holdout) swept-with-fingers
   and contact-with-fingers chose equally well (docs/results/completion/active_touch.md),
   and the fingers were what helped.  Voxels next to contacts already made count no more
-  (``touched``).
+  (``touched``).  A ``focus`` weighs every voxel's worth, e.g. towards where the robot's
+  grasp will put its fingers (:mod:`visuotactile.grasping.touch_focus` makes one).
 * :func:`choose_move` applies a policy: ``uncertainty`` (the best score), ``candidates``
   (a uniformly random candidate of the same set: the baseline that differs from
   ``uncertainty`` only by the score) or ``random`` (here also a uniformly random
@@ -417,7 +418,7 @@ def score_moves(moves, completion=None, *, grid=None, probabilities=None, uncert
                 touched=None, touched_radius: float = 2.0, score_kind: str = "swept",
                 lookahead: int = LOOKAHEAD, fingers: bool = True,
                 camera_position=(0.0, 0.0, 0.0),
-                hand: BarrettHand = BarrettHand(), table=None) -> MoveScores:
+                hand: BarrettHand = BarrettHand(), table=None, focus=None) -> MoveScores:
     """Score guarded moves by the uncertainty the hand is expected to test.
 
     No true object is used: the hand's sample points (:func:`hand_sample_points`) are
@@ -450,12 +451,22 @@ def score_moves(moves, completion=None, *, grid=None, probabilities=None, uncert
     table : (4,) float, optional
         The plane of the table the object stands on, the grid's frame: voxels below its top
         stop the hand and are worth nothing, whatever the network's probabilities there.
+    focus : (D, D, D) float, optional
+        Non-negative weights of the voxels' worth, the grid's shape: what a move tests or
+        informs counts as much as the focus there (e.g. near the contacts of the grasps the
+        robot means to make, :func:`visuotactile.grasping.touch_focus.grasp_focus`); every
+        voxel counts fully by default.
 
     Returns
     -------
     MoveScores
     """
     grid, p, h = _arrays(completion, grid, probabilities, uncertainty)
+    if focus is not None:
+        focus = np.asarray(focus, dtype=np.float32)
+        if focus.shape != p.shape or not np.all(np.isfinite(focus)) or np.any(focus < 0):
+            raise InputError(f"focus must be non-negative finite weights of the grid's shape "
+                             f"{tuple(grid.shape)}; got shape {focus.shape}")
     moves = list(moves)
     if not moves:
         raise InputError("no candidate moves to score")
@@ -482,6 +493,8 @@ def score_moves(moves, completion=None, *, grid=None, probabilities=None, uncert
     value = h if score_kind == "swept" else contact_value(grid, p, h, camera_position, lookahead)
     if below is not None:
         value = np.where(below, 0.0, value)
+    if focus is not None:
+        value = value * focus
     h_grid[1:-1, 1:-1, 1:-1] = value
     logq_flat, h_flat = logq_grid.ravel(), h_grid.ravel()
     local = hand_sample_points(np.array([m.spread for m in moves]), spacing, hand)
@@ -631,7 +644,7 @@ def choose_move(policy: str, moves, completion=None, seed=0, touched=None, **opt
         Contacts made so far (:func:`score_moves`).
     **options
         Further keywords of :func:`score_moves` (the arrays, ``score_kind``,
-        ``lookahead``, ``fingers``, ``camera_position``).
+        ``lookahead``, ``fingers``, ``camera_position``, ``focus``).
 
     Returns
     -------
@@ -678,7 +691,8 @@ def next_move(completion, touched=None, policy: str = "uncertainty",
     camera_position : (3,) float
         In the completion's frame: the optical frame's origin by default.
     **options
-        Further keywords of :func:`score_moves` (``score_kind``, ``lookahead``, ``fingers``).
+        Further keywords of :func:`score_moves` (``score_kind``, ``lookahead``, ``fingers``,
+        ``focus``).
 
     Returns
     -------
