@@ -218,6 +218,12 @@ def test_lift_check_holds_a_centred_grasp_and_puts_it_before_one_that_misses():
     ranked = rank_grasps([bad, good], "lift", collider=col)
     assert ranked[0].lift_check == 0.3 and ranked[1].lift_check == np.inf
     assert ranked[0].pose[2, 3] == pytest.approx(good.pose[2, 3])
+    # the check lifts the shape as heavy as its volume at the check's density: a box of
+    # 240 cm^3 at 10^5 kg/m^3 (24 kg) slips out of fingers that hold it at 500 kg/m^3
+    assert lift_checks([good], box, density=500.0) == [0.3]
+    assert lift_checks([good], box, density=1e5) == [np.inf]
+    with pytest.raises(InputError, match="density"):
+        lift_checks([good], box, density=0.0)
 
 
 def test_lift_check_pieces_follow_a_long_objects_shape_not_its_hull():

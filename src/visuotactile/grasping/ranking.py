@@ -39,7 +39,8 @@ ablation can measure what each buys (``docs/results/grasping/ranking_ablation.md
     in the MuJoCo test of :mod:`visuotactile.grasping.lift` from the planned-on mesh itself
     (never the true object), simplified and split into convex pieces by CoACD at a concavity
     threshold scaled to its size (:func:`lift_check_threshold`), weighing its volume
-    at the lift test's fallback density, on the table where one is known: down the
+    times :data:`LIFT_CHECK_DENSITY` (a safety factor on the mass the robot does not know),
+    on the table where one is known: down the
     ranking, :data:`LIFT_CHECKS` of them, at the lowest friction of the benchmark's
     range until :data:`LIFT_ENOUGH` have held, then those that failed at the middle one
     (:data:`LIFT_CHECK_FRICTIONS`); where fewer than :data:`LIFT_ENOUGH` of them held (a
@@ -124,6 +125,16 @@ LIFT_ENOUGH = 5
 #: frictions of the lift lever's checks, tried in turn: the low end and the middle of the
 #: benchmark's 0.3 to 0.6
 LIFT_CHECK_FRICTIONS = (0.3, 0.45)
+#: the density of the lift check's guessed mass, kg/m^3: the robot knows the shape, not the
+#: mass.  The published masses of the 40 YCB training objects that have one, over their
+#: meshes' volumes, give densities from 48 to 6,650 kg/m^3, median 494 and upper quartile
+#: 930; a grasp checked at the median guess fails on the heavier half of the objects of its
+#: shape (the metal tools: knife 1,420, scissors 1,752, clamp 2,635), so the check weighs the
+#: shape at about the upper quartile, water's density, as a safety factor.  On the 11
+#: training meshes of the design set (live protocol, 3 views, 3 lifts) the truth held 80
+#: lifts of 99 with it against 73 at 500 kg/m^3, the convex hull 61 against 55 and ``cnn``
+#: 65 against 65 (docs/results/grasping/failure_analysis.md, ninth pass)
+LIFT_CHECK_DENSITY = 1000.0
 #: faces the planned-on mesh is simplified to before its convex split for the lift check
 LIFT_CHECK_FACES = 2000
 #: CoACD settings of the lift check: coarser than the truth's, a second instead of tens; the
@@ -443,7 +454,7 @@ def lift_check_pieces(mesh, coacd_options: Optional[dict] = None) -> list:
 
 def lift_checks(grasps, mesh, table=None, n: int = LIFT_CHECKS,
                 frictions=LIFT_CHECK_FRICTIONS, enough: int = LIFT_ENOUGH,
-                more: int = 0) -> list:
+                more: int = 0, density: Optional[float] = None) -> list:
     """The lowest friction at which each of the first ``n`` grasps lifts its planned-on shape.
 
     Down the list at the first friction, then the failed grasps at the next, and so on,
@@ -465,6 +476,9 @@ def lift_checks(grasps, mesh, table=None, n: int = LIFT_CHECKS,
         Stop once this many grasps have held.
     more : int
         Grasps after the first ``n`` lifted where fewer than ``enough`` of those held.
+    density : float, optional
+        kg/m^3: the shape is lifted as if it weighed its volume times this (the robot knows
+        the shape, not the mass); default :data:`LIFT_CHECK_DENSITY`.
 
     Returns
     -------
@@ -474,7 +488,7 @@ def lift_checks(grasps, mesh, table=None, n: int = LIFT_CHECKS,
         (enough had held before its turn).
     """
     from .lift import lift_test
-    from .mass import DENSITY, mesh_volume
+    from .mass import mesh_volume
 
     n = max(int(n), 0)
     head = list(grasps)[:n + max(int(more), 0)]
@@ -483,7 +497,11 @@ def lift_checks(grasps, mesh, table=None, n: int = LIFT_CHECKS,
     pieces = lift_check_pieces(mesh)
     if not pieces:                           # nothing solid to lift: no verdicts
         return [None] * len(head)
-    mass = max(mesh_volume(mesh)[0] * DENSITY, 1e-3)
+    density = LIFT_CHECK_DENSITY if density is None else float(density)
+    if not (np.isfinite(density) and density > 0):
+        raise InputError(f"the lift check's density must be a positive number of kg/m^3; "
+                         f"got {density}")
+    mass = max(mesh_volume(mesh)[0] * density, 1e-3)
     out, held = [None] * len(head), 0
     # the first n at every friction, then the next ones the same way; the loop returns as
     # soon as ``enough`` have held, so only an object with few grasps that hold (a heavy
