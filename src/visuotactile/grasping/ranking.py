@@ -39,8 +39,8 @@ ablation can measure what each buys (``docs/results/grasping/ranking_ablation.md
     in the MuJoCo test of :mod:`visuotactile.grasping.lift` from the planned-on mesh itself
     (never the true object), simplified and split into convex pieces by CoACD at a concavity
     threshold scaled to its size (:func:`lift_check_threshold`), weighing its volume
-    times :data:`LIFT_CHECK_DENSITY` (a safety factor on the mass the robot does not know),
-    on the table where one is known: down the
+    times :data:`LIFT_CHECK_DENSITY` (the robot does not know the mass), on the table where
+    one is known: down the
     ranking, :data:`LIFT_CHECKS` of them, at the lowest friction of the benchmark's
     range until :data:`LIFT_ENOUGH` have held, then those that failed at the middle one
     (:data:`LIFT_CHECK_FRICTIONS`); where fewer than :data:`LIFT_ENOUGH` of them held (a
@@ -126,15 +126,14 @@ LIFT_ENOUGH = 5
 #: benchmark's 0.3 to 0.6
 LIFT_CHECK_FRICTIONS = (0.3, 0.45)
 #: the density of the lift check's guessed mass, kg/m^3: the robot knows the shape, not the
-#: mass.  The published masses of the 40 YCB training objects that have one, over their
-#: meshes' volumes, give densities from 48 to 6,650 kg/m^3, median 494 and upper quartile
-#: 930; a grasp checked at the median guess fails on the heavier half of the objects of its
-#: shape (the metal tools: knife 1,420, scissors 1,752, clamp 2,635), so the check weighs the
-#: shape at about the upper quartile, water's density, as a safety factor.  On the 11
-#: training meshes of the design set (live protocol, 3 views, 3 lifts) the truth held 80
-#: lifts of 99 with it against 73 at 500 kg/m^3, the convex hull 61 against 55 and ``cnn``
-#: 65 against 65 (docs/results/grasping/failure_analysis.md, ninth pass)
-LIFT_CHECK_DENSITY = 1000.0
+#: mass, and the check weighs it as the lift test weighs objects without a published mass
+#: (:data:`visuotactile.grasping.mass.DENSITY`), about the median of the YCB training
+#: objects' published masses over their volumes (494).  Checking at 1000 kg/m^3, a safety
+#: factor for the dense metal tools, held 13 more of 297 design-set lifts over three methods
+#: (p 0.066) but 4 more of 936 on the holdout, and made planning 5.5 % slower, taking the
+#: five-method benchmark over its 15 minutes (docs/results/grasping/failure_analysis.md,
+#: ninth pass): ``lift_checks(..., density=)`` keeps it as an option
+LIFT_CHECK_DENSITY = 500.0
 #: faces the planned-on mesh is simplified to before its convex split for the lift check
 LIFT_CHECK_FACES = 2000
 #: CoACD settings of the lift check: coarser than the truth's, a second instead of tens; the
