@@ -10,7 +10,8 @@ MODULES = ["visuotactile.simulation", "visuotactile.depth_image", "visuotactile.
            "visuotactile.models.device", "visuotactile.completion.noise",
            "visuotactile.grasping.statistics", "visuotactile.grasping.plan",
            "visuotactile.grasping.ranking", "visuotactile.grasping.table", "visuotactile.metrics",
-           "visuotactile.plane", "visuotactile.hand.clearance", "visuotactile.grasping.touch_focus"]
+           "visuotactile.plane", "visuotactile.hand.clearance", "visuotactile.grasping.touch_focus",
+           "visuotactile.hand.motion"]
 
 
 @pytest.mark.parametrize("name", MODULES)

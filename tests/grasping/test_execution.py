@@ -72,3 +72,29 @@ def test_bad_backoff():
     g = plan_grasps(col.mesh, n_directions=1, collider=col)[0]
     with pytest.raises(InputError, match="non-negative"):
         execute_grasp(g, col, backoff=-0.1)
+
+
+def test_a_start_inside_the_table_starts_nearer_and_replays_the_grasp():
+    """An approach that rises towards the object, backed off 20 cm, sinks into the table: the
+    hand starts as far back as it is clear and closes where it was planned, not 20 cm short
+    of it inside the table top."""
+    from visuotactile.grasping.planner import grasp_from_approach
+    from visuotactile.grasping.table import hand_clearance, table_slab
+
+    box = trimesh.creation.box((0.06, 0.06, 0.12)).apply_translation([0.0, 0.0, 0.06])
+    col = ObjectCollider(box)
+    # from -x, rising 8 degrees towards the box
+    a = np.radians(8.0)
+    g = grasp_from_approach(col, [-np.cos(a), 0.0, -np.sin(a)], 0.0, 0.0)
+    assert g is not None and len(g.contacts) >= 3
+    clear = hand_clearance(HAND, g.pose, g.config, np.array([0.0, 0.0, 1.0, 0.0]))
+    # a table just under the planned hand: 3 mm below its lowest point
+    plane = np.array([0.0, 0.0, 1.0, -(clear - 0.003)])
+    back = g.pose.copy()
+    back[:3, 3] -= 0.20 * back[:3, 2]
+    assert hand_clearance(HAND, back, g.approach_config, plane) < 0      # 20 cm back: inside
+    table = ObjectCollider([box, table_slab(plane, box.bounds.mean(axis=0))])
+    ex = execute_grasp(g, col, obstacles=table)
+    assert ex.touched and ex.pose_error_mm < 0.5 and ex.joint_error_deg < 0.5
+    assert len(ex.contacts) == len(g.contacts)
+    assert hand_clearance(HAND, ex.pose, ex.config, plane) > 0

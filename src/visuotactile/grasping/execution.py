@@ -3,7 +3,11 @@
 Watkins-Valls et al. 2019 (section "Grasp Comparison in Simulation") plan on a completion,
 then remove it, insert the ground-truth mesh in its place and execute:
 
-1. the hand is placed 20 cm back from the planned pose along the approach direction;
+1. the hand is placed 20 cm back from the planned pose along the approach direction (on a
+   table, nearer where that start would put the hand inside the table top: an approach
+   that rises towards the object, backed off, sinks into the table; the hand then starts
+   as far back as it is clear, :func:`visuotactile.hand.motion.clear_start`, as a robot
+   shortens its pre-grasp standoff);
 2. the planned spread is set (fingers open; on a table, the fingers take the grasp's
    pre-shape, :attr:`visuotactile.grasping.planner.Grasp.preshape`, as the planner did);
 3. the hand moves along the approach until contact or a maximum approach distance;
@@ -25,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..hand.motion import SLIDE_REACH, approach_to_contact, auto_grasp, slide_grasp
+from ..hand.motion import SLIDE_REACH, approach_to_contact, auto_grasp, clear_start, slide_grasp
 from ..hand.collision import Contacts, ObjectCollider
 from ..hand.kinematics import BarrettHand, HandConfig
 from .planner import Grasp
@@ -138,10 +142,9 @@ def execute_grasp(grasp: Grasp, collider: ObjectCollider, backoff: float = BACKO
                          f"got {backoff}, {overshoot}")
     hand = collider.hand
     moving = collider if obstacles is None else obstacles
-    start = np.array(grasp.pose, dtype=np.float64)
-    start[:3, 3] -= backoff * start[:3, 2]
     # the posture the planner approached with: the open hand, or the grasp's pre-shape
     open_hand = grasp.approach_config
+    start, backoff = clear_start(moving, grasp.pose, open_hand, backoff)
     # a sliding grasp's palm ended up to SLIDE_REACH from where its approach landed
     reach = 0.0 if grasp.slide is None else SLIDE_REACH
     pose, touched = approach_to_contact(moving, start, open_hand,
@@ -159,3 +162,4 @@ def execute_grasp(grasp: Grasp, collider: ObjectCollider, backoff: float = BACKO
     quality = grasp_quality(contacts.points, contacts.normals, center, radius)
     pose_error, joint_error = grasp_errors(hand, grasp.pose, grasp.config, pose, config)
     return Execution(grasp, pose, config, touched, contacts, quality, pose_error, joint_error)
+

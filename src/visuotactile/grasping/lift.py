@@ -56,7 +56,7 @@ import numpy as np
 import trimesh
 
 from ..errors import InputError
-from ..hand.motion import SLIDE_REACH, approach_to_contact, auto_grasp, slide_grasp
+from ..hand.motion import SLIDE_REACH, approach_to_contact, auto_grasp, clear_start, slide_grasp
 from ..hand.collision import ObjectCollider
 from ..hand.kinematics import KNUCKLES, PALM, BarrettHand, HandConfig
 from .quality import FRICTION
@@ -532,11 +532,12 @@ def lift_test(pieces, pose, config: HandConfig, hand: BarrettHand | None = None,
     # a sliding grasp's palm ended up to SLIDE_REACH either way from where its approach
     # landed: the re-approach starts and searches that much further
     reach = SLIDE_REACH if slide else 0.0
-    back = pose.copy()
-    back[:3, 3] -= (0.03 + reach) * pose[:3, 2]
-    # the hand re-approaches in the posture it approached with (a pre-shape on a table)
+    # the hand re-approaches in the posture it approached with (a pre-shape on a table),
+    # from 3 cm back, or nearer where that start lies inside the table or the pieces
     open_hand = HandConfig(spread=config.spread) if preshape is None else preshape
-    start, _ = approach_to_contact(collider, back, open_hand, max_distance=0.03 + 2 * reach)
+    back, distance = clear_start(collider, pose, open_hand, 0.03 + reach)
+    travel = 0.03 + 2 * reach if distance == 0.03 + reach else distance + reach
+    start, _ = approach_to_contact(collider, back, open_hand, max_distance=travel)
     if slide:
         start, closed = slide_grasp(collider, start, open_hand, table)
     else:

@@ -37,6 +37,7 @@ from .collision import ObjectCollider, segment_distances
 from .kinematics import DISTAL_LINKS, PROXIMAL_LINKS, HandConfig
 
 __all__ = ["approach_to_contact", "auto_grasp", "guarded_close", "slide_grasp", "can_slide",
+           "clear_start", "START_STEP",
            "APPROACH_STEP", "JOINT_STEP", "SLIDE_STEP", "SLIDE_RISE", "SLIDE_MIN_DESCENT", "SLIDE_REACH"]
 
 #: passes a link whose clearance bound came out 0 waits before it is bounded again (it is
@@ -46,6 +47,9 @@ _RETRY = 3
 
 #: palm travel per approach step, metres (GraspIt!)
 APPROACH_STEP = 0.010
+#: how much nearer :func:`clear_start` puts a start each time it is found inside an
+#: obstacle, metres
+START_STEP = 0.010
 #: proximal-joint travel per closing step, radians (GraspIt!)
 JOINT_STEP = 0.01
 #: the longest proximal-joint travel between two moves of the palm in :func:`slide_grasp`,
@@ -162,6 +166,61 @@ def approach_to_contact(collider: ObjectCollider, pose, config: HandConfig,
             return moved(lo), True
         s = nxt
     return moved(max_distance), False
+
+
+def clear_start(collider: ObjectCollider, pose, config: HandConfig, backoff: float,
+                step: float = START_STEP):
+    """Where an approach to ``pose`` starts: ``backoff`` behind it, or nearer where that is
+    inside an obstacle.
+
+    :func:`approach_to_contact` reports a touch where it starts in collision, so a replay
+    of a grasp whose backed-off start lies inside the table top (an approach rising towards
+    the object sinks into the table as it backs off) would close where it started, short of
+    its plan and inside the table.  The start moves nearer in ``step`` steps until the hand
+    is clear, as a robot shortens its pre-grasp standoff; the approach from there is the
+    same straight line.
+
+    Parameters
+    ----------
+    collider : ObjectCollider
+        Everything the hand must start clear of (the object and its table).
+    pose : (4, 4) float
+        The palm pose the approach is to reach; the start lies back along ``pose[:3, 2]``.
+    config : HandConfig
+        The posture the hand approaches in.
+    backoff : float
+        The farthest start behind ``pose``, metres.
+    step : float
+        Metres nearer per try.
+
+    Returns
+    -------
+    start : (4, 4) float
+        The start pose (``pose`` itself if no start behind it is clear).
+    backoff : float
+        Its distance behind ``pose``, metres.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> plate = ObjectCollider(trimesh.creation.box((1.0, 1.0, 0.02)).apply_translation([0, 0, -0.2]))
+    >>> start, back = clear_start(plate, np.eye(4), HandConfig(), 0.20)   # 20 cm back: in the plate
+    >>> bool(back < 0.20), plate.any_collision(start @ plate.hand.link_poses(HandConfig()))
+    (True, False)
+    """
+    pose = _check_pose(pose)
+    step = _check_step(step, "metres")
+    if not (np.isfinite(backoff) and backoff >= 0):
+        raise InputError(f"backoff must be a non-negative number of metres; got {backoff}")
+    local = collider.hand.link_poses(config)
+    axis = pose[:3, 2]
+    back = float(backoff)
+    while True:
+        start = pose.copy()
+        start[:3, 3] -= back * axis
+        if back <= 0.0 or not collider.any_collision(start @ local):
+            return start, back
+        back = max(back - step, 0.0)
 
 
 def auto_grasp(collider: ObjectCollider, pose, config: HandConfig, target: HandConfig | None = None,
