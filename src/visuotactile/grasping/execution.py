@@ -162,4 +162,3 @@ def execute_grasp(grasp: Grasp, collider: ObjectCollider, backoff: float = BACKO
     quality = grasp_quality(contacts.points, contacts.normals, center, radius)
     pose_error, joint_error = grasp_errors(hand, grasp.pose, grasp.config, pose, config)
     return Execution(grasp, pose, config, touched, contacts, quality, pose_error, joint_error)
-

@@ -536,8 +536,10 @@ def lift_test(pieces, pose, config: HandConfig, hand: BarrettHand | None = None,
     # from 3 cm back, or nearer where that start lies inside the table or the pieces
     open_hand = HandConfig(spread=config.spread) if preshape is None else preshape
     back, distance = clear_start(collider, pose, open_hand, 0.03 + reach)
-    travel = 0.03 + 2 * reach if distance == 0.03 + reach else distance + reach
-    start, _ = approach_to_contact(collider, back, open_hand, max_distance=travel)
+    # the search is as long as before, less what the start moved nearer (0 where it was clear)
+    nearer = 0.03 + reach - distance
+    start, _ = approach_to_contact(collider, back, open_hand,
+                                   max_distance=0.03 + 2 * reach - nearer)
     if slide:
         start, closed = slide_grasp(collider, start, open_hand, table)
     else:

@@ -83,6 +83,7 @@ from ..errors import InputError
 from ..hand.collision import ObjectCollider
 from ..hand.kinematics import DISTAL_LINKS, PROXIMAL_LINKS, HandConfig
 from ..hand.motion import approach_to_contact, auto_grasp
+from .mass import DENSITY, mesh_volume
 from .quality import grasp_quality
 
 __all__ = ["LEVERS", "RANKINGS", "DEFAULT_RANKING", "FALLBACK_RANKING", "default_ranking",
@@ -133,7 +134,7 @@ LIFT_CHECK_FRICTIONS = (0.3, 0.45)
 #: (p 0.066) but 4 more of 936 on the holdout, and made planning 5.5 % slower, taking the
 #: five-method benchmark over its 15 minutes (docs/results/grasping/failure_analysis.md,
 #: ninth pass): ``lift_checks(..., density=)`` keeps it as an option
-LIFT_CHECK_DENSITY = 500.0
+LIFT_CHECK_DENSITY = DENSITY
 #: faces the planned-on mesh is simplified to before its convex split for the lift check
 LIFT_CHECK_FACES = 2000
 #: CoACD settings of the lift check: coarser than the truth's, a second instead of tens; the
@@ -487,7 +488,6 @@ def lift_checks(grasps, mesh, table=None, n: int = LIFT_CHECKS,
         (enough had held before its turn).
     """
     from .lift import lift_test
-    from .mass import mesh_volume
 
     n = max(int(n), 0)
     head = list(grasps)[:n + max(int(more), 0)]
