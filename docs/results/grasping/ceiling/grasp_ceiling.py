@@ -46,7 +46,7 @@ from visuotactile.grasping.table import hand_clearance, plane_from_camera_pose, 
 from visuotactile.hand.collision import ObjectCollider
 from visuotactile.objects.folder import load_mesh_folder
 from visuotactile.completion import complete
-from visuotactile.completion.command import table_options
+from visuotactile.completion.command import NETWORK_METHODS, table_options
 from visuotactile.simulation import ObjectScene, grid_touches, protocol_sensing
 
 
@@ -62,6 +62,11 @@ def _splits() -> dict:
         "finer_2000": (LIFT_CHECK_FACES, dict(max_convex_hull=16, resolution=1000,
                                               preprocess_resolution=30)),
         "test_pieces": None,
+        # a completion's surface at another level of the network's probabilities (the
+        # confident core, the generous hull), split as the check splits: a grasp that holds
+        # on more than one is robust to where the network is unsure (network methods only)
+        "level_0.35": (LIFT_CHECK_FACES, {}),
+        "level_0.65": (LIFT_CHECK_FACES, {}),
     }
 
 
@@ -109,7 +114,9 @@ def one_object(task: dict) -> list:
     oi, path, views, seed, protocol, n_candidates, n_trials, method = (
         task[k] for k in ("oi", "path", "views", "seed", "protocol", "candidates", "trials",
                           "method"))
-    splits.update({k: v for k, v in _splits().items() if k in task["splits"]})
+    # the other levels of a completion's probabilities exist for the network methods only
+    splits.update({k: v for k, v in _splits().items() if k in task["splits"]
+                   and (method in NETWORK_METHODS or not k.startswith("level_"))})
     # loaded as grasp evaluate loads its folder (centred on the bounding box, metres)
     name, mesh = load_mesh_folder(path)[0]
     pieces = convex_pieces(mesh)
@@ -145,7 +152,15 @@ def one_object(task: dict) -> list:
         model_checks, sweeps, split_s, n_pieces = {}, {}, {}, {}
         for key in (splits if grasps else ()):
             t1 = time.perf_counter()
-            check = posed if key == "test_pieces" else split(shape, key)
+            if key == "test_pieces":
+                check = posed
+            elif key.startswith("level_"):
+                other = complete(view.observation.depth, touches, method=method,
+                                 surface_options={**table_options(method, table).get(
+                                     "surface_options", {}), "level": float(key[6:])})
+                check = split(other.mesh, key)
+            else:
+                check = split(shape, key)
             split_s[key] = time.perf_counter() - t1
             n_pieces[key] = len(check)
             verdicts, sweep = [], []
@@ -213,6 +228,15 @@ def policies(view: dict) -> dict:
                 view, lambda i: (not all(sweep[i]),
                                  (0, verdicts[i]) if verdicts[i] is not None else (1, 0.0)))
             out[f"{name}: most of {CHECK_SWEEP}"] = reranked(view, lambda i: -sum(sweep[i]))
+    checks = view["model_checks"]
+    if "check" in checks:
+        # held on the completion's own surface and on another level's: held on both first,
+        # then on the completion's alone, in the ranking's order
+        for name in [k for k in checks if k.startswith("level_")]:
+            both = [a is not None and b is not None for a, b in zip(checks["check"], checks[name])]
+            own = checks["check"]
+            out[f"check and {name}"] = reranked(
+                view, lambda i: (not both[i], (0, own[i]) if own[i] is not None else (1, 0.0)))
     return out
 
 
