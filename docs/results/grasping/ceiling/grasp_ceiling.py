@@ -70,18 +70,20 @@ def _splits() -> dict:
     }
 
 
-splits = {}
 #: the frictions every candidate is lifted at on each split: the ranking's two and the top
 #: of the benchmark's range
 CHECK_SWEEP = (0.3, 0.45, 0.6)
 
 
-def split(mesh, key) -> list:
-    """The convex pieces of ``mesh`` for split ``key`` of :func:`_splits`."""
+def split(mesh, spec) -> list:
+    """The convex pieces of ``mesh`` for a split ``(faces, CoACD changes)`` of :func:`_splits`."""
     from visuotactile.grasping.lift import solid_pieces
-    from visuotactile.grasping.ranking import LIFT_CHECK_COACD, lift_check_threshold
+    from visuotactile.grasping.ranking import (LIFT_CHECK_COACD, LIFT_CHECK_FACES,
+                                               lift_check_pieces, lift_check_threshold)
 
-    faces, changes = splits[key]
+    faces, changes = spec
+    if faces == LIFT_CHECK_FACES and not changes:
+        return lift_check_pieces(mesh)                   # the ranking's own split
     options = dict(LIFT_CHECK_COACD, threshold=lift_check_threshold(mesh), **changes)
     if faces is not None and len(mesh.faces) > faces:
         mesh = mesh.simplify_quadric_decimation(face_count=faces)
@@ -101,13 +103,12 @@ def _holds(pieces, grasp, mass, friction, table) -> bool:
 def matched(held: np.ndarray) -> int:
     """The most trials (columns) distinct grasps (rows) can hold, each at its friction."""
     n_grasps, n_trials = held.shape
-    best = 0
     for k in range(n_trials, 0, -1):
         for trials in itertools.combinations(range(n_trials), k):
             for rows in itertools.permutations(range(n_grasps), k):
                 if all(held[r, t] for r, t in zip(rows, trials)):
                     return k
-    return best
+    return 0
 
 
 def one_object(task: dict) -> list:
@@ -115,8 +116,8 @@ def one_object(task: dict) -> list:
         task[k] for k in ("oi", "path", "views", "seed", "protocol", "candidates", "trials",
                           "method"))
     # the other levels of a completion's probabilities exist for the network methods only
-    splits.update({k: v for k, v in _splits().items() if k in task["splits"]
-                   and (method in NETWORK_METHODS or not k.startswith("level_"))})
+    splits = {k: v for k, v in _splits().items() if k in task["splits"]
+              and (method in NETWORK_METHODS or not k.startswith("level_"))}
     # loaded as grasp evaluate loads its folder (centred on the bounding box, metres)
     name, mesh = load_mesh_folder(path)[0]
     pieces = convex_pieces(mesh)
@@ -158,9 +159,9 @@ def one_object(task: dict) -> list:
                 other = complete(view.observation.depth, touches, method=method,
                                  surface_options={**table_options(method, table).get(
                                      "surface_options", {}), "level": float(key[6:])})
-                check = split(other.mesh, key)
+                check = split(other.mesh, splits[key])
             else:
-                check = split(shape, key)
+                check = split(shape, splits[key])
             split_s[key] = time.perf_counter() - t1
             n_pieces[key] = len(check)
             verdicts, sweep = [], []
