@@ -22,10 +22,9 @@ import numpy as np
 
 from visuotactile.completion.active_touch import (_complete, _execute, _jaccard40, _obstacles,
                                                   explore_view)
-from visuotactile.dataset.build import load_spec, mesh_specs
 from visuotactile.experiments.evaluate import score_completion
 from visuotactile.sensing.active import candidate_moves
-from visuotactile.simulation import ObjectScene, protocol_sensing, simulate_views
+from study_views import study_views
 
 K, SCORED, ERROR = 6, (0, 1, 2, 3, 4, 6), 0.003
 
@@ -59,26 +58,20 @@ if __name__ == "__main__":
     idx = [int(i) for i in sys.argv[3].split(",")]
     n_cand = int(sys.argv[4]) if len(sys.argv) > 4 else 16
     n_views = int(sys.argv[5]) if len(sys.argv) > 5 else 3
-    sensing = protocol_sensing("live", moves=K)
     rows, t0 = [], time.time()
-    for oi, spec in enumerate(mesh_specs(meshdir)):
-        if oi not in idx:
-            continue
-        mesh = load_spec(spec)[0]
-        scene = ObjectScene(spec.name, mesh)
-        for view in simulate_views(spec.name, mesh, n_views, seed=[0, oi], sensing=sensing, scene=scene):
-            first = None
-            runs = {}
-            for policy in ("random", "uncertainty", "oracle"):
-                steps = explore_view(view, scene, policy, K, seed=0, first=first)
-                first = steps[0].completion
-                runs[policy] = [s.completion for s in steps]
-            runs["honest"] = honest_oracle(view, scene, K, n_cand, first)
-            for policy, comps in runs.items():
-                for k in SCORED:
-                    rows.append({"mesh": spec.name, "view": int(view.view), "policy": policy, "moves": k,
-                                 "j40": _jaccard40(comps[k], view),
-                                 "j80": score_completion(comps[k], view)["jaccard_80"]})
-            print(spec.name, view.view, f"{time.time() - t0:.0f}s", flush=True)
-            with open(out_path, "w") as f:
-                json.dump(rows, f)
+    for oi, spec, scene, view in study_views(meshdir, idx, n_views, seed=0, moves=K):
+        first = None
+        runs = {}
+        for policy in ("random", "uncertainty", "oracle"):
+            steps = explore_view(view, scene, policy, K, seed=0, first=first)
+            first = steps[0].completion
+            runs[policy] = [s.completion for s in steps]
+        runs["honest"] = honest_oracle(view, scene, K, n_cand, first)
+        for policy, comps in runs.items():
+            for k in SCORED:
+                rows.append({"mesh": spec.name, "view": int(view.view), "policy": policy, "moves": k,
+                             "j40": _jaccard40(comps[k], view),
+                             "j80": score_completion(comps[k], view)["jaccard_80"]})
+        print(spec.name, view.view, f"{time.time() - t0:.0f}s", flush=True)
+        with open(out_path, "w") as f:
+            json.dump(rows, f)
