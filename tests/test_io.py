@@ -1,4 +1,5 @@
 """Point clouds and meshes in and out (visuotactile.io)."""
+import gzip
 import os
 import stat
 
@@ -8,8 +9,8 @@ import trimesh
 from pypcd4 import Encoding, PointCloud
 
 from visuotactile.errors import InputError
-from visuotactile.io import (CLOUD_FORMATS, MESH_FORMATS, atomic_write, read_cloud, read_mesh,
-                             write_cloud, write_mesh)
+from visuotactile.io import (CLOUD_FORMATS, MESH_FORMATS, atomic_write, read_cloud, read_json,
+                             read_mesh, write_cloud, write_mesh)
 
 
 @pytest.fixture
@@ -259,3 +260,22 @@ def test_commands_refuse_an_output_that_would_destroy_an_input(tmp_path, capsys)
         assert err.count("\n") == 1 and "error:" in err, err
     assert cloud.read_bytes() == before and data.read_bytes() == b"not really a dataset"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cloud.npy", "d.h5"]
+
+
+def test_read_json_reads_plain_and_compressed_files_and_rejects_others(tmp_path):
+    plain = tmp_path / "a.json"
+    plain.write_text('{"x": NaN, "n": [1, 2]}')
+    assert read_json(plain)["n"] == [1, 2]
+    packed = tmp_path / "b.json.gz"
+    packed.write_bytes(gzip.compress(plain.read_bytes()))
+    assert read_json(packed)["n"] == [1, 2]
+    bad = tmp_path / "c.json"
+    bad.write_text("not json")
+    with pytest.raises(InputError, match="not a JSON file"):
+        read_json(bad)
+    with pytest.raises(InputError, match="no such file"):
+        read_json(tmp_path / "missing.json")
+    cut = tmp_path / "d.json.gz"
+    cut.write_bytes(packed.read_bytes()[:-8])
+    with pytest.raises(InputError, match="not a JSON file"):
+        read_json(cut)

@@ -12,9 +12,10 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
+
+from visuotactile.io import read_json
 
 #: Watkins-Valls et al. 2019, Table I (mesh Jaccard) and Table II (Hausdorff, mm):
 #: (Holdout Model (Sim), Holdout (Live)) of each method
@@ -26,7 +27,11 @@ ORDER = ("cnn", "depth-cnn", "convex-hull", "gpis", "partial")
 
 
 def _load(path: Path):
-    return json.loads(path.read_text()) if path.is_file() else None
+    # a results file kept gzip-compressed (tools/compress_results.py) reads the same
+    for candidate in (path, path.with_name(path.name + ".gz")):
+        if candidate.is_file():
+            return read_json(candidate)
+    return None
 
 
 def protocol_table(results: Path) -> list:

@@ -24,6 +24,7 @@ from pathlib import Path
 
 from visuotactile.dataset.format import mesh_names_by_split, open_dataset, read_config
 from visuotactile.experiments.grid_scores import split_scores
+from visuotactile.io import read_json
 from visuotactile.models import load_model, save_checkpoint
 from visuotactile.models.checkpoint import load_checkpoint, shipped_weights
 
@@ -49,7 +50,7 @@ def evaluation_table(name: str, evaluations, command: str) -> list:
              "| protocol | views | Jaccard 80^3 | Hausdorff mm |", "|---|---|---|---|"]
     for item in evaluations:
         protocol, _, path = item.partition("=")
-        res = json.loads(Path(path).read_text())
+        res = read_json(path)
         m = res["methods"][name]
         lines.append(f"| {protocol} | {m['n']} | {m['jaccard_80']:.3f} | "
                      f"{m['hausdorff_mm']:.2f} |")

@@ -53,6 +53,7 @@ __all__ = [
     "read_intrinsics",
     "Intrinsics",
     "write_json_atomic",
+    "read_json",
     "check_outputs",
     "write_text_atomic",
     "CLOUD_FORMATS",
@@ -213,6 +214,50 @@ def write_json_atomic(path, data, indent: int = 1) -> Path:
     with atomic_write(path, "w") as f:
         json.dump(data, f, indent=indent, allow_nan=True)
     return Path(path)
+
+
+def read_json(path):
+    """Read a results file written by :func:`write_json_atomic`, plain or gzip-compressed.
+
+    The project keeps its large result files under ``docs/results`` gzip-compressed
+    (``.json.gz``); the gzip header is recognised by its magic bytes, whatever the name.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    object
+        The parsed JSON (``NaN`` read as ``float("nan")``).
+
+    Raises
+    ------
+    InputError
+        If the file is missing or is not JSON.
+
+    Examples
+    --------
+    >>> import gzip, json, tempfile
+    >>> d = tempfile.mkdtemp()
+    >>> p = Path(d) / "r.json.gz"
+    >>> _ = p.write_bytes(gzip.compress(json.dumps({"n": 3}).encode()))
+    >>> read_json(p)
+    {'n': 3}
+    """
+    import gzip
+    import json
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such file")
+    data = path.read_bytes()
+    try:
+        if data[:2] == b"\x1f\x8b":
+            data = gzip.decompress(data)
+        return json.loads(data.decode("utf-8"))
+    except (OSError, EOFError, UnicodeDecodeError, ValueError) as e:
+        raise InputError(f"{path}: not a JSON file, plain or gzip-compressed ({e})") from None
 
 
 def write_text_atomic(path, text: str) -> Path:

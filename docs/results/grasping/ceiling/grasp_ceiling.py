@@ -36,6 +36,7 @@ import numpy as np
 from visuotactile.grasping.evaluate import (N_DIRECTIONS, _posed, tabletop_views,
                                             trial_friction)
 from visuotactile.grasping.execution import execute_grasp
+from visuotactile.io import read_json
 from visuotactile.grasping.failures import failure_class, grasp_geometry
 from visuotactile.grasping.lift import convex_pieces, lift_test
 from visuotactile.grasping.mass import mesh_volume, object_mass
@@ -243,7 +244,7 @@ def policies(view: dict) -> dict:
 
 def summarise(path) -> None:
     """Print per object and in all what the benchmark, its ceiling and the re-rankings hold."""
-    result = json.loads(Path(path).read_text())
+    result = read_json(path)   # plain or .json.gz
     rows, total = {}, {}
     for v in result["views"]:
         figures = {"benchmark": v["benchmark"], "ceiling": v["ceiling"], **policies(v)}

@@ -20,6 +20,7 @@ from scipy.stats import spearmanr, wilcoxon
 
 from study_views import study_views
 from visuotactile.completion.active_touch import _complete
+from visuotactile.io import read_json
 from visuotactile.metrics import binary_entropy
 from visuotactile.sensing.active import candidate_moves, score_moves
 
@@ -32,7 +33,7 @@ def bald(P):
 def main(meshdir, models, files):
     gains = defaultdict(dict)
     for f in files:
-        for r in json.load(open(f)):
+        for r in read_json(f):
             gains[(r["mesh"], r["view"])][r["cand"]] = r["gain"]
     out = []
     for oi, spec, scene, view in study_views(meshdir):

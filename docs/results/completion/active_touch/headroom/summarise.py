@@ -17,12 +17,15 @@ from collections import defaultdict
 import numpy as np
 from scipy.stats import spearmanr, wilcoxon
 
+from visuotactile.io import read_json
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
 def load(prefix):
-    return [r for f in sorted(glob.glob(os.path.join(HERE, prefix + "_*.json")))
-            for r in json.load(open(f))]
+    # plain or gzip-compressed (tools/compress_results.py)
+    return [r for f in sorted(glob.glob(os.path.join(HERE, prefix + "_*.json*")))
+            for r in read_json(f)]
 
 
 def by_view(rows):
