@@ -7,10 +7,10 @@ script: python summarise.py
   also every feature together (a ridge fit on within-view z-scores and their squares,
   leaving each mesh out in turn);
 * retest_*.json: how much of a move's gain the contact-localisation error decides;
-* honest_oracle_*.json: J80 and J40 against moves per policy, paired with `random`.
+* honest_oracle_*.json (3 views an object), honest_oracle10_*.json (10): J80 and J40
+  against moves per policy, paired with `random`.
 """
 import glob
-import json
 import os
 from collections import defaultdict
 
@@ -87,6 +87,34 @@ def print_ranking(title, table):
         print(f"| {name} | {rho:+.3f} | {pick:+.4f} | {d:+.4f} ({p:.3f}) |")
 
 
+def policy_tables(prefix):
+    """J80 and J40 against moves per policy, paired with `random` (honest_oracle.py's files)."""
+    rows = load(prefix)
+    if not rows:
+        return
+    T = defaultdict(dict)
+    for r in rows:
+        T[(r["mesh"], r["view"], r["moves"])][r["policy"]] = r
+    keys = sorted({(m, v) for m, v, _ in T})
+    pols = ("random", "uncertainty", "honest", "oracle")
+    for metric in ("j80", "j40"):
+        print(f"\n{prefix} {metric}, {len(keys)} views")
+        print("| moves | " + " | ".join(pols) + " | honest - random (p) | uncertainty - random (p) |")
+        print("|---" * (len(pols) + 3) + "|")
+        means = defaultdict(list)
+        for k in sorted({k for _, _, k in T}):
+            x = {p: np.array([T[(m, v, k)][p][metric] for m, v in keys]) for p in pols}
+            cells = []
+            for q in ("honest", "uncertainty"):
+                d = x[q] - x["random"]
+                cells.append(f"{d.mean():+.4f} ({wilcoxon(d)[1]:.4f})" if np.any(d) else "-")
+                if k:
+                    means[q].append(d)
+            print(f"| {k} | " + " | ".join(f"{x[p].mean():.3f}" for p in pols) + " | " + " | ".join(cells) + " |")
+        print("mean over K = 1..6 (per view): " + ", ".join(
+            f"{q} {np.mean(means[q]):+.4f} (p {wilcoxon(np.mean(means[q], axis=0))[1]:.4f})" for q in means))
+
+
 def main():
     views = by_view(load("candidate_gains"))
     feats = {n: (lambda r, n=n: r[n]) for n in
@@ -119,28 +147,8 @@ def main():
     for k, x in picks.items():
         print(f"| {k} | {np.mean(x):+.4f} |")
 
-    rows = load("honest_oracle")
-    T = defaultdict(dict)
-    for r in rows:
-        T[(r["mesh"], r["view"], r["moves"])][r["policy"]] = r
-    keys = sorted({(m, v) for m, v, _ in T})
-    pols = ("random", "uncertainty", "honest", "oracle")
-    for metric in ("j80", "j40"):
-        print(f"\nhonest_oracle {metric}, {len(keys)} views")
-        print("| moves | " + " | ".join(pols) + " | honest - random (p) | uncertainty - random (p) |")
-        print("|---" * (len(pols) + 3) + "|")
-        means = defaultdict(list)
-        for k in sorted({k for _, _, k in T}):
-            x = {p: np.array([T[(m, v, k)][p][metric] for m, v in keys]) for p in pols}
-            cells = []
-            for q in ("honest", "uncertainty"):
-                d = x[q] - x["random"]
-                cells.append(f"{d.mean():+.4f} ({wilcoxon(d)[1]:.4f})" if np.any(d) else "-")
-                if k:
-                    means[q].append(d)
-            print(f"| {k} | " + " | ".join(f"{x[p].mean():.3f}" for p in pols) + " | " + " | ".join(cells) + " |")
-        print("mean over K = 1..6 (per view): " + ", ".join(
-            f"{q} {np.mean(means[q]):+.4f} (p {wilcoxon(np.mean(means[q], axis=0))[1]:.4f})" for q in means))
+    policy_tables("honest_oracle")     # 3 views an object
+    policy_tables("honest_oracle10")   # 10 views an object
 
 
 if __name__ == "__main__":
