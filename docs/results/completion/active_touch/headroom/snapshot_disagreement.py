@@ -2,7 +2,7 @@
 "Bayesian active learning for classification and preference learning") as its
 uncertainty, against the true gains of candidate_gains.py (the same views and candidates):
 
-    python snapshot_disagreement.py MESH_DIR MODELS candidate_gains_a.json candidate_gains_b.json
+    python snapshot_disagreement.py MESH_DIR MODELS candidate_gains_a.json.gz candidate_gains_b.json
 
 MODELS: comma-separated networks beside the shipped `cnn` (checkpoint paths or shipped
 names).  Run from the repository root.  Its two runs (output in snapshot_disagreement.txt):
@@ -11,7 +11,6 @@ fine-tunes of `cnn`, whose commands its model card gives, and `depth-cnn`), and 
 `cnn` the project shipped (`git show c99afcb:src/visuotactile/models/weights/cnn.pt`),
 trained independently on other data.
 """
-import json
 import sys
 from collections import defaultdict
 
