@@ -1,7 +1,7 @@
 """Keep the result files under docs/results small: gzip every JSON file over a size limit.
 
-The evaluations write plain JSON (every case of a run: often 0.5 to 1.3 MB); 190 such files
-made up 49 of the checkout's 62 MiB, which a GPU machine must receive whole before it can
+The evaluations write plain JSON (every case of a run: often 0.5 to 1.3 MB); the 191 such
+files made up 49 of the checkout's 62 MiB, which a GPU machine must receive whole before it can
 train anything.  Compressed, they take about a sixth of that.  This script replaces each
 tracked or untracked ``docs/results/**/*.json`` larger than ``--limit`` bytes with
 ``NAME.json.gz`` (gzip level 9, no time stamp, so the same JSON gives the same bytes),
@@ -12,7 +12,8 @@ form::
     python tools/compress_results.py            # compress and relink
     python tools/compress_results.py --check    # list what would change; exit 1 if anything
 
-``tests/test_docs.py`` fails while a result file over the limit is left uncompressed.
+``tests/tools/test_compress_results.py`` fails while a result file over the limit is left
+uncompressed.
 """
 from __future__ import annotations
 
