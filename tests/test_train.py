@@ -246,6 +246,24 @@ def test_init_starts_from_the_given_weights_and_is_part_of_the_run(splits, tmp_p
               **{**kw, "hparams": {"width": 0.5}})
 
 
+def test_init_grows_a_network_with_more_attention_layers_from_smaller_weights(splits, tmp_path):
+    kw = dict(batch_size=8, eval_every=2, eval_batches=1, seed=0, threads=1)
+    first = train(splits, tmp_path / "a.pt", steps=20, lr=5e-3, hparams=SMALL,
+                  **{**kw, "eval_every": 20})
+    trained = mean_bce(load_model(first.out), splits["train"])
+    grown = train(splits, tmp_path / "g.pt", steps=2, lr=1e-9, init=first.out,
+                  hparams={**SMALL, "layers": 3}, **kw)
+    # it starts where the smaller network ended (a vanishing rate keeps the weights)
+    assert mean_bce(grown.model, splits["train"]) == pytest.approx(trained, rel=0.03)
+    net = load_model(grown.out)
+    assert net.hparams["layers"] == 3 and len(net.context.layers) == 3
+    assert net.checkpoint_meta["config"]["init"] == str(first.out)
+    # the hyper-parameters that cannot grow must still match
+    with pytest.raises(InputError, match="hyper-parameters"):
+        train(splits, tmp_path / "h.pt", steps=2, lr=1e-9, init=first.out,
+              hparams={"width": 0.5, "layers": 3}, **kw)
+
+
 def test_init_refuses_weights_that_saw_a_holdout_mesh(tmp_path):
     pytest.importorskip("visuotactile.training_set")
     import h5py

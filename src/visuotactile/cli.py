@@ -167,7 +167,8 @@ def _add_train(sub) -> None:
                         "AVX512-BF16 or AMX (weights stay float32)")
     p.add_argument("--init", default=None, metavar="MODEL",
                    help="fine-tune: start from these weights (a shipped name, cnn or "
-                        "depth-cnn, or a .pt of 'visuotactile train') of the same network; "
+                        "depth-cnn, or a .pt of 'visuotactile train') of the same network, "
+                        "or of one with fewer attention layers (--hparam layers=N grows it); "
                         "refused if they saw a mesh the data holds out")
     p.add_argument("--warmup", type=int, default=0, metavar="N",
                    help="raise the learning rate linearly from zero over the first N steps "

@@ -22,7 +22,11 @@ steps are about ``lr`` large for every weight whatever the gradient: from the sh
 ``cnn`` at a constant 5e-4, ten steps lowered the holdout-mesh Jaccard of the trainer's
 sample from 0.772 to 0.672.  ``warmup`` (``--warmup N``) raises the rate linearly from zero
 over the first ``N`` steps (Goyal et al. 2017, "Accurate, large minibatch SGD") while the
-estimates build up; the schedule runs on from there.
+estimates build up; the schedule runs on from there.  A network with more attention
+layers than the weights (``--hparam layers=N``;
+:attr:`visuotactile.models.base.CompletionNet.growable_hparams`)
+grows from them: the new layers start as identities, so the run starts from the trained
+network's own output (:meth:`visuotactile.models.vtnet.VTNet.grow_from`).
 
 ``precision="bf16"`` (``--precision bf16``) trains in bfloat16 mixed precision
 (:mod:`visuotactile.models.precision`): on a CPU with AVX512-BF16 or AMX ``vtnet`` trains
@@ -692,8 +696,13 @@ def _load_initial(net, cfg: TrainConfig, mesh_splits: dict | None, run: _Run) ->
     """Copy the weights of ``cfg.init`` into ``net``, after checking that they fit it and
     saw none of the data's holdout meshes."""
     init = load_model(cfg.init, device="cpu")
+    # a larger network of the same kind grows from the weights (CompletionNet.grow_from):
+    # hyper-parameters it can grow may differ, the others must match
+    growable = set(net.growable_hparams) if type(init) is type(net) else set()
+    fixed = {k: v for k, v in init.hparams.items() if k not in growable}
     pairs = {"architecture": (type(init).__name__, type(net).__name__),
-             "hyper-parameters": (init.hparams, net.hparams),
+             "hyper-parameters": (fixed, {k: v for k, v in net.hparams.items()
+                                          if k not in growable}),
              "inputs": (init.input_mode, cfg.inputs), "channels": (init.channels, cfg.channels)}
     differ = [f"{k} ({theirs} against {mine})" for k, (theirs, mine) in pairs.items()
               if theirs != mine]
@@ -708,8 +717,12 @@ def _load_initial(net, cfg: TrainConfig, mesh_splits: dict | None, run: _Run) ->
         raise InputError(f"--init {cfg.init} was trained on {len(leaked)} mesh(es) this dataset "
                          f"holds out ({', '.join(leaked[:4])}{' ...' if len(leaked) > 4 else ''}); "
                          "fine-tuning from it would leak them into training")
-    net.load_state_dict(init.state_dict())
-    run.log(f"initialised from {cfg.init} (its step {init.checkpoint_meta.get('step')})")
+    if init.hparams == net.hparams:
+        net.load_state_dict(init.state_dict())
+        grown = ""
+    else:
+        grown = f", grown: {', '.join(net.grow_from(init))}"
+    run.log(f"initialised from {cfg.init} (its step {init.checkpoint_meta.get('step')}{grown})")
 
 
 def _loop(net, opt, sets, cfg: TrainConfig, run: _Run, ckpt: _Checkpoints, start: int,

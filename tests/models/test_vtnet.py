@@ -136,3 +136,48 @@ def test_refinement_widens_what_the_input_skip_reaches_by_one_cell():
 def test_a_bad_refinement_count_is_refused(refine):
     with pytest.raises(InputError, match="refine must be a whole number"):
         VTNet(1, width=0.25, refine=refine)
+
+
+def _trained_like(net, seed):
+    """Every weight and normalisation statistic away from its initial value, as after
+    training (an untrained network's zero-mean statistics would hide a wrong copy)."""
+    g = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for p in net.state_dict().values():
+            if p.is_floating_point():
+                p.add_(0.05 * torch.randn(p.shape, generator=g))
+                if p.ndim == 1 and (p > 0).all():        # running variances stay positive
+                    p.abs_()
+    return net.eval()
+
+
+@pytest.mark.parametrize("grown", [{"layers": 3}, {"layers": 4}])
+def test_a_grown_network_computes_what_the_smaller_one_did(grown):
+    small = _trained_like(VTNet(in_channels=5, width=0.25), seed=1)
+    big = VTNet(in_channels=5, width=0.25, **grown)
+    done = big.grow_from(small)
+    assert done == [f"{k} {small.hparams[k]} -> {v}" for k, v in grown.items()]
+    x = (torch.rand(2, 5, 40, 40, 40, generator=torch.Generator().manual_seed(2)) > 0.9).float()
+    big.eval()
+    with torch.no_grad():
+        out_small, out_big = small(x), big(x)
+    assert torch.allclose(out_big, out_small, atol=1e-4)
+    # ... and the new parts learn: a step of gradient reaches them
+    big.train()
+    big(x).mean().backward()
+    new = [(n, p) for n, p in big.named_parameters()
+           if n.startswith("context.layers.") and int(n.split(".")[2]) >= 2
+           and ("out_proj" in n or "linear2" in n)]
+    assert new and all(p.grad is not None and p.grad.abs().sum() > 0 for _, p in new)
+
+
+def test_growing_refuses_other_networks_and_shrinking():
+    small = VTNet(in_channels=5, width=0.25)
+    with pytest.raises(InputError, match="width"):
+        VTNet(in_channels=5, width=0.5, layers=4).grow_from(small)
+    with pytest.raises(InputError, match="shrink"):
+        VTNet(in_channels=5, width=0.25, layers=1).grow_from(small)
+    with pytest.raises(InputError, match="input channels"):
+        VTNet(in_channels=2, width=0.25, layers=4).grow_from(small)
+    with pytest.raises(InputError, match="refine"):      # a refine block cannot grow
+        VTNet(in_channels=5, width=0.25, refine=1).grow_from(small)

@@ -78,6 +78,32 @@ class CompletionNet(nn.Module):
         nothing: an architecture with a published initialisation keeps it.
         """
 
+    #: hyper-parameters whose larger values :meth:`grow_from` can start from a smaller
+    #: network's weights (empty: this architecture cannot be grown)
+    growable_hparams: tuple = ()
+
+    def grow_from(self, smaller: "CompletionNet") -> list:
+        """Start this network from a trained smaller one of the same architecture.
+
+        Every weight the two share is copied; the parts only this network has start as
+        identities, so that it computes exactly what ``smaller`` does until training moves
+        them (function-preserving growth: Chen, Goodfellow and Shlens 2016, "Net2Net:
+        accelerating learning via knowledge transfer").
+
+        Parameters
+        ----------
+        smaller : CompletionNet
+            Trained weights whose hyper-parameters differ from this network's only in
+            :attr:`growable_hparams`, each no larger than this network's.
+
+        Returns
+        -------
+        list of str
+            The hyper-parameters that grew, as ``"name a -> b"``.
+        """
+        raise InputError(f"a {self.arch} network cannot be grown from smaller weights; "
+                         "give the same hyper-parameters as the weights")
+
     def num_parameters(self) -> int:
         """Number of trainable parameters."""
         return sum(p.numel() for p in self.parameters() if p.requires_grad)

@@ -191,6 +191,70 @@ class VTNet(CompletionNet):
             nn.init.zeros_(self.head.bias)
             nn.init.constant_(self.prior, logit)
 
+    #: more attention layers at the bottleneck can start from a trained network with fewer
+    #: (:meth:`grow_from`). Not ``refine``: its block ends in a ReLU, so a block that adds
+    #: nothing (zero scale and shift) also passes no gradient, and would never learn.
+    growable_hparams = ("layers",)
+
+    @torch.no_grad()
+    def grow_from(self, smaller: "VTNet") -> list:
+        """Start this network from a trained one with fewer attention layers.
+
+        The shared weights are copied. A new attention layer starts as an identity: its
+        residual branches' output projections (the attention's and the feed-forward's)
+        are zero, and with the pre-norm layers used here (``norm_first``) the layer then
+        passes its input through unchanged, while the gradient still reaches those
+        projections (the zero-initialised residual branch of Goyal et al. 2017, "Accurate,
+        large minibatch SGD"). The grown network's output equals the smaller one's until
+        training moves them (Chen, Goodfellow and Shlens 2016, "Net2Net: accelerating
+        learning via knowledge transfer"). New layers go after the trained ones, so the
+        position embeddings and the layers that read them are unchanged.
+
+        Parameters
+        ----------
+        smaller : VTNet
+            Trained weights of the same width, inputs and options, with no more ``layers``
+            than this network.
+
+        Returns
+        -------
+        list of str
+            What grew, e.g. ``["layers 2 -> 4"]``.
+
+        Examples
+        --------
+        >>> small, big = VTNet(in_channels=2, width=0.25), VTNet(in_channels=2, width=0.25, layers=3)
+        >>> big.grow_from(small.eval())
+        ['layers 2 -> 3']
+        >>> x = torch.rand(1, 2, 40, 40, 40)
+        >>> bool(torch.allclose(big.eval()(x), small(x), atol=1e-5))
+        True
+        """
+        if type(smaller) is not type(self) or smaller.in_channels != self.in_channels:
+            raise InputError(f"grow_from needs a {type(self).__name__} with "
+                             f"{self.in_channels} input channels")
+        mine, theirs = dict(self.hparams), dict(smaller.hparams)
+        fixed = {k: (theirs.get(k), v) for k, v in mine.items()
+                 if k not in self.growable_hparams and theirs.get(k) != v}
+        if fixed:
+            raise InputError("grow_from: the networks differ in "
+                             + ", ".join(f"{k} ({a} against {b})" for k, (a, b) in fixed.items())
+                             + f"; only {' and '.join(self.growable_hparams)} may grow")
+        shrunk = [k for k in self.growable_hparams if theirs[k] > mine[k]]
+        if shrunk:
+            raise InputError(f"grow_from: these weights have more {', '.join(shrunk)} than "
+                             "this network; a network can grow, not shrink")
+        own = self.state_dict()
+        for name, value in smaller.state_dict().items():
+            own[name].copy_(value)        # every shared name has the same shape
+        if mine["layers"] > theirs["layers"]:
+            for layer in list(self.context.layers)[theirs["layers"]:]:
+                for proj in (layer.self_attn.out_proj, layer.linear2):
+                    nn.init.zeros_(proj.weight)
+                    nn.init.zeros_(proj.bias)
+        return [f"{k} {theirs[k]} -> {mine[k]}" for k in self.growable_hparams
+                if mine[k] != theirs[k]]
+
     @torch.no_grad()
     def init_output_prior(self, occupancy: torch.Tensor) -> None:
         """Start the per-voxel offset at the logit of the training data's mean occupancy.
