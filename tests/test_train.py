@@ -225,9 +225,16 @@ def test_warmup_ramps_the_rate_up_and_is_part_of_the_run(splits, tmp_path):
             train(splits, tmp_path / "n.pt", steps=6, warmup=bad, **kw)
 
 
-def test_init_starts_from_the_given_weights_and_is_part_of_the_run(splits, tmp_path):
+@pytest.fixture(scope="module")
+def first_run(splits, tmp_path_factory):
+    """A short run of the small network, to start other runs from (shared: 5 s)."""
+    return train(splits, tmp_path_factory.mktemp("first") / "a.pt", steps=20, lr=5e-3,
+                 hparams=SMALL, batch_size=8, eval_every=20, eval_batches=1, seed=0, threads=1)
+
+
+def test_init_starts_from_the_given_weights_and_is_part_of_the_run(splits, first_run, tmp_path):
     kw = dict(hparams=SMALL, batch_size=8, eval_every=2, eval_batches=1, seed=0, threads=1)
-    first = train(splits, tmp_path / "a.pt", steps=20, lr=5e-3, **{**kw, "eval_every": 20})
+    first = first_run
     trained = mean_bce(load_model(first.out), splits["train"])
     # a vanishing learning rate keeps the initial weights (the two steps move only the
     # normalisation statistics): the loss is the first run's (to 3 %), below a fresh
@@ -246,10 +253,10 @@ def test_init_starts_from_the_given_weights_and_is_part_of_the_run(splits, tmp_p
               **{**kw, "hparams": {"width": 0.5}})
 
 
-def test_init_grows_a_network_with_more_attention_layers_from_smaller_weights(splits, tmp_path):
+def test_init_grows_a_network_with_more_attention_layers_from_smaller_weights(splits, first_run,
+                                                                             tmp_path):
     kw = dict(batch_size=8, eval_every=2, eval_batches=1, seed=0, threads=1)
-    first = train(splits, tmp_path / "a.pt", steps=20, lr=5e-3, hparams=SMALL,
-                  **{**kw, "eval_every": 20})
+    first = first_run
     trained = mean_bce(load_model(first.out), splits["train"])
     grown = train(splits, tmp_path / "g.pt", steps=2, lr=1e-9, init=first.out,
                   hparams={**SMALL, "layers": 3}, **kw)
