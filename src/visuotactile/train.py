@@ -699,10 +699,12 @@ def _load_initial(net, cfg: TrainConfig, mesh_splits: dict | None, run: _Run) ->
     # a larger network of the same kind grows from the weights (CompletionNet.grow_from):
     # hyper-parameters it can grow may differ, the others must match
     growable = set(net.growable_hparams) if type(init) is type(net) else set()
-    fixed = {k: v for k, v in init.hparams.items() if k not in growable}
+
+    def fixed(hparams):
+        return {k: v for k, v in hparams.items() if k not in growable}
+
     pairs = {"architecture": (type(init).__name__, type(net).__name__),
-             "hyper-parameters": (fixed, {k: v for k, v in net.hparams.items()
-                                          if k not in growable}),
+             "hyper-parameters": (fixed(init.hparams), fixed(net.hparams)),
              "inputs": (init.input_mode, cfg.inputs), "channels": (init.channels, cfg.channels)}
     differ = [f"{k} ({theirs} against {mine})" for k, (theirs, mine) in pairs.items()
               if theirs != mine]

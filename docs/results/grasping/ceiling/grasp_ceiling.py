@@ -36,7 +36,6 @@ import numpy as np
 from visuotactile.grasping.evaluate import (N_DIRECTIONS, _posed, tabletop_views,
                                             trial_friction)
 from visuotactile.grasping.execution import execute_grasp
-from visuotactile.io import read_json
 from visuotactile.grasping.failures import failure_class, grasp_geometry
 from visuotactile.grasping.lift import convex_pieces, lift_test
 from visuotactile.grasping.mass import mesh_volume, object_mass
@@ -45,6 +44,7 @@ from visuotactile.grasping.quality import object_frame
 from visuotactile.grasping.ranking import LIFT_CHECK_DENSITY, LIFT_CHECK_FRICTIONS
 from visuotactile.grasping.table import hand_clearance, plane_from_camera_pose, table_slab
 from visuotactile.hand.collision import ObjectCollider
+from visuotactile.io import read_json
 from visuotactile.objects.folder import load_mesh_folder
 from visuotactile.completion import complete
 from visuotactile.completion.command import NETWORK_METHODS, table_options

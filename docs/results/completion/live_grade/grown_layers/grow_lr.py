@@ -40,6 +40,5 @@ def loop(net, opt, *a, **k):
     opt.step = step
     return orig_loop(net, opt, *a, **k)
 T._loop = loop
-sys.argv = ["visuotactile"] + sys.argv[2:]
 from visuotactile.cli import main
-sys.exit(main(sys.argv[1:]))
+sys.exit(main(sys.argv[2:]))
