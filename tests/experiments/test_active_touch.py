@@ -133,7 +133,7 @@ def test_explore_and_evaluate_with_policies(tmp_path):
     assert "per touch policy" in (tmp_path / "r.md").read_text()
 
 
-def test_explore_on_a_table_moves_above_it(tmp_path):
+def test_explore_on_a_table_moves_above_it(tmp_path, capsys):
     from visuotactile.hand import BarrettHand, HandConfig
     from visuotactile.hand.clearance import hand_clearance
     from visuotactile.plane import plane_height
@@ -143,6 +143,9 @@ def test_explore_on_a_table_moves_above_it(tmp_path):
     out = tmp_path / "t"
     assert main(["explore", "--mesh", str(mesh), "--moves", "2", "--out", str(out),
                  "--candidates", "16", "--setup", "tabletop"]) == 0
+    # the message counts what was written: a completion per step, a hand mesh per move
+    assert f"and 3 completions and 2 hand meshes in {out}" in capsys.readouterr().out
+    assert len(list(out.glob("completion_*.ply"))) == 3 and len(list(out.glob("hand_*.ply"))) == 2
     rec = json.loads((out / "explore.json").read_text())
     table = np.array(rec["config"]["table"])
     assert rec["config"]["setup"] == "tabletop" and table.shape == (4,)

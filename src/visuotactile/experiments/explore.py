@@ -184,5 +184,7 @@ def run_cli(args) -> int:
     write_html(paths["its page"], panels, f"{name}, view {view.view}: {policy} touches")
     for r in rows:
         print(f"moves {r['moves']}: {r['contacts']} contacts, Jaccard 80^3 {r['jaccard_80']:.3f}")
-    print("wrote " + ", ".join(str(p) for p in paths.values()) + f" and {len(rows)} meshes in {out}")
+    hands = sum("hand_mesh" in r for r in rows)
+    print("wrote " + ", ".join(str(p) for p in paths.values())
+          + f" and {len(rows)} completions and {hands} hand meshes in {out}")
     return 0
