@@ -18,7 +18,7 @@ import trimesh
 
 from visuotactile.cli import main
 from visuotactile.dataset.build import BuildConfig, build_dataset, mesh_specs
-from visuotactile.engine import RAY_MISSING, check_engine, map_tasks
+from visuotactile.engine import RAY_MISSING, check_engine, map_objects, map_tasks
 from visuotactile.errors import InputError
 from visuotactile.experiments.evaluate import evaluate_objects
 
@@ -31,6 +31,16 @@ def _fails_on_three(x):
     if x == 3:
         raise InputError("three is not allowed")
     return x
+
+
+def _views_task(task):
+    """An object of ``task["n"]`` views: one case a view, reported after each."""
+    cases = []
+    for v in range(task["n"]):
+        cases.append((task["oi"], v))
+        if task["on_view"] is not None:
+            task["on_view"](list(cases))
+    return cases
 
 
 def _sha(path):
@@ -74,6 +84,23 @@ def test_local_engine_yields_every_task_with_its_index():
     assert sorted(pooled) == [(i, i * i) for i in range(7)]
     with pytest.raises(InputError, match="three"):
         list(map_tasks(_fails_on_three, range(5), workers=2))
+
+
+def test_objects_come_back_in_order_saved_after_every_view_here_and_every_object_elsewhere():
+    expected = [[(0, 0), (0, 1)], [(1, 0), (1, 1), (1, 2)]]
+    saved = []
+    here = map_objects(_views_task, [dict(oi=0, n=2), dict(oi=1, n=3)], lambda r: r,
+                       on_case=saved.append)
+    assert here == expected
+    # in this process the resume writer sees every case as soon as its view is done
+    assert saved == [expected[0][:1], expected[0], expected[0] + expected[1][:1],
+                     expected[0] + expected[1][:2], expected[0] + expected[1]]
+    saved = []
+    pooled = map_objects(_views_task, [dict(oi=0, n=2), dict(oi=1, n=3)], lambda r: r,
+                         workers=2, on_case=saved.append)
+    assert pooled == expected
+    # in worker processes, once an object is back (in the order they finish)
+    assert len(saved) == 2 and sorted(saved[-1]) == expected[0] + expected[1]
 
 
 def test_engine_choices_are_checked_before_any_work(monkeypatch):

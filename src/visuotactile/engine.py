@@ -30,7 +30,8 @@ from typing import Callable, Iterable, Iterator, Optional
 
 from .errors import InputError
 
-__all__ = ["ENGINES", "RAY_MISSING", "MAX_RETRIES", "check_engine", "map_tasks"]
+__all__ = ["ENGINES", "RAY_MISSING", "MAX_RETRIES", "check_engine", "map_tasks",
+           "map_objects"]
 
 #: the engines :func:`map_tasks` runs tasks on
 ENGINES = ("local", "ray")
@@ -121,6 +122,62 @@ class _Indexed:
     def __call__(self, item):
         index, task = item
         return index, self.func(task)
+
+
+def map_objects(func: Callable, tasks: list, cases_of: Callable, engine: str = "local",
+                workers: Optional[int] = None, address: Optional[str] = None,
+                on_case: Optional[Callable] = None, progress: bool = False,
+                desc: Optional[str] = None) -> list:
+    """Run one task per object and return their results in object order, saving as they come.
+
+    This is the loop the evaluations share (``evaluate``, ``grasp evaluate``): the tasks
+    run on :func:`map_tasks`, and ``on_case`` (the resume file's writer) is given every
+    case finished so far, so an interrupted run loses at most what was in progress. Where
+    the tasks run in this process it is called after every view (each task calls its
+    ``on_view`` with its own cases so far); where they run elsewhere, after every object.
+
+    Parameters
+    ----------
+    func : callable
+        The task function; it takes one task and calls ``task["on_view"](cases)``, where
+        that is not None, after each view.
+    tasks : list of dict
+        One per object, in object order; each gains its ``"on_view"``.
+    cases_of : callable
+        ``result -> list`` of the cases in one task's result.
+    engine, workers, address
+        As in :func:`map_tasks`; the local default is one worker (this process), and a Ray
+        started here takes every CPU.
+    on_case : callable, optional
+        Called with the list of every case finished so far.
+    progress : bool
+        Show a progress bar, one step an object.
+    desc : str, optional
+        The progress bar's label.
+
+    Returns
+    -------
+    list
+        ``func(task)`` for every task, in the tasks' order.
+    """
+    from tqdm import tqdm
+
+    finished: list = []
+    in_process = engine == "local" and (workers or 1) <= 1
+    for task in tasks:
+        task["on_view"] = ((lambda cases: on_case(finished + cases))
+                           if in_process and on_case is not None else None)
+    results = [None] * len(tasks)
+    bar = tqdm(total=len(tasks), unit="mesh", disable=not progress, desc=desc)
+    n_workers = workers or (None if engine == "ray" else 1)
+    for i, result in map_tasks(func, tasks, engine, n_workers, address):
+        results[i] = result
+        finished.extend(cases_of(result))
+        if on_case is not None and not in_process:
+            on_case(list(finished))
+        bar.update(1)
+    bar.close()
+    return results
 
 
 def _ray_map(func, tasks, workers, address, max_retries) -> Iterator[tuple]:

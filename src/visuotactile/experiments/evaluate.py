@@ -19,7 +19,7 @@ from typing import Optional
 
 import numpy as np
 
-from ..engine import check_engine, map_tasks
+from ..engine import check_engine, map_objects
 from ..errors import InputError
 from ..io import check_outputs, write_json_atomic, write_text_atomic
 from ..simulation import (PROTOCOLS, SimulatedView, grid_touches, protocol_sensing, simulate_views,
@@ -134,8 +134,6 @@ def evaluate_objects(objects, views: int = 3, seed: int = 0, methods=ALL_METHODS
         ``config``, ``methods`` (per-method summary), ``cases`` (one row per view and
         method) and, if ``keep_completions``, ``views`` and ``completions``.
     """
-    from tqdm import tqdm
-
     from ..completion import METHODS
 
     methods = list(methods)
@@ -173,30 +171,17 @@ def evaluate_objects(objects, views: int = 3, seed: int = 0, methods=ALL_METHODS
         progress = sys.stderr.isatty()
     check_engine(engine, workers, address)
     # one task per object; the cases come back in object order whatever engine ran them
-    finished, per_object = [], [None] * len(objects)
-    in_process = engine == "local" and (workers or 1) <= 1
     tasks = [dict(oi=oi, name=name, mesh=mesh, views=views, seed=seed, sensing=sensing,
                   levels=levels, methods=methods, method_options=method_options,
                   done={k: c for k, c in done.items() if k[0] == name},
                   split=_split_of(name, split_lookup), keep=keep_completions,
-                  policies=policies, free_space=free_space,
-                  # here, the resume file is saved after every view; elsewhere per object
-                  on_view=(lambda cs: on_case(finished + cs))
-                  if in_process and on_case is not None else None)
+                  policies=policies, free_space=free_space)
              for oi, (name, mesh) in enumerate(objects)]
-    bar = tqdm(total=len(objects), unit="mesh", disable=not progress, desc="evaluate")
-    # locally one process unless told otherwise; Ray started here takes every CPU by default
-    n_workers = workers or (None if engine == "ray" else 1)
-    for oi, result in map_tasks(_object_task, tasks, engine, n_workers, address):
-        per_object[oi] = result
-        finished.extend(result[0])
-        if on_case is not None and not in_process:
-            on_case(list(finished))
-        bar.update(1)
+    per_object = map_objects(_object_task, tasks, lambda r: r[0], engine, workers, address,
+                             on_case=on_case, progress=progress, desc="evaluate")
     cases = [c for r in per_object for c in r[0]]
     kept_views = [v for r in per_object for v in r[1]]
     kept = {k: c for r in per_object for k, c in r[2].items()}
-    bar.close()
     config = {"views": views, "seed": seed, "methods": methods, "noise": noise,
               "touch": touch, "n_objects": len(objects)}
     if protocol is not None:

@@ -47,7 +47,7 @@ from typing import Optional
 import numpy as np
 import trimesh
 
-from ..engine import check_engine, map_tasks
+from ..engine import check_engine, map_objects
 from ..errors import InputError
 from ..hand.collision import ObjectCollider
 from .execution import execute_grasp
@@ -499,8 +499,6 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
         types, :func:`visuotactile.grasping.failures.failure_counts`) and ``cases`` (one
         row per view and method).
     """
-    from tqdm import tqdm
-
     from ..completion import METHODS
     from ..simulation import protocol_sensing
 
@@ -533,30 +531,17 @@ def evaluate_grasps(objects, views: int = 2, seed: int = 0, methods=ALL_METHODS,
         progress = sys.stderr.isatty()
     check_engine(engine, workers, address)
     # one task per object; the cases come back in object order whatever engine ran them
-    finished, per_object = [], [None] * len(objects)
-    in_process = engine == "local" and (workers or 1) <= 1
     tasks = [dict(oi=oi, name=name, mesh=mesh, views=views, seed=seed, sensing=sensing,
                   methods=methods, n_execute=n_execute, n_directions=n_directions,
                   lift=lift, cache_dir=cache_dir, n_lifts=n_lifts, ranking=ranking,
                   setup=setup, touch_policy=touch_policy, touch_focus=touch_focus,
                   method_options=method_options or {}, free_space=free_space,
                   split=split_lookup.get(name, "unseen_mesh"),
-                  done={k: c for k, c in done.items() if k[0] == name},
-                  # here, the resume file is saved after every view; elsewhere per object
-                  on_view=(lambda cs: on_case(finished + cs))
-                  if in_process and on_case is not None else None)
+                  done={k: c for k, c in done.items() if k[0] == name})
              for oi, (name, mesh) in enumerate(objects)]
-    bar = tqdm(total=len(objects), unit="mesh", disable=not progress, desc="grasp evaluate")
-    # locally one process unless told otherwise; Ray started here takes every CPU by default
-    n_workers = workers or (None if engine == "ray" else 1)
-    for oi, object_cases in map_tasks(_object_task, tasks, engine, n_workers, address):
-        per_object[oi] = object_cases
-        finished.extend(object_cases)
-        if on_case is not None and not in_process:
-            on_case(list(finished))
-        bar.update(1)
+    per_object = map_objects(_object_task, tasks, lambda r: r, engine, workers, address,
+                             on_case=on_case, progress=progress, desc="grasp evaluate")
     cases = [c for r in per_object for c in r]
-    bar.close()
     config = {"views": views, "seed": seed, "methods": methods, "n_execute": n_execute,
               "n_directions": n_directions, "lift": lift, "n_objects": len(objects),
               "protocol": protocol, "n_lifts": min(n_lifts, n_execute) if lift else 0,
