@@ -474,7 +474,7 @@ def intrinsics_from_camera_info(msg, topic: str = "the CameraInfo") -> Intrinsic
     """
     K = getattr(msg, "k", None)
     if K is None:
-        K = getattr(msg, "K")
+        K = msg.K
     try:
         return Intrinsics.from_matrix(K, int(msg.width), int(msg.height))
     except InputError as exc:

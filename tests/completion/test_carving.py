@@ -83,6 +83,10 @@ def test_occluders_lift_the_silhouette_bound_only_behind_them():
     hidden = occluder_depth(rest, img, bounds=np.array([[-0.1, -0.1, 0.7], [0.1, 0.1, 0.9]]))
     # on the ball's equator, left (behind the board) and right (in plain view) of the centre
     left, right = np.array([[-0.03, 0.0, 0.8]]), np.array([[0.03, 0.0, 0.8]])
+    # the right sample lies inside the ball behind the surface the camera saw: never carved,
+    # with the occluders or without
+    assert observation_bounds(right, img, 0.002, 0.005)[1][0] == 1.0
+    assert observation_bounds(right, img, 0.002, 0.005, occluders=hidden)[1][0] == 1.0
     # the left sample is outside the visible silhouette: carved without occluders...
     assert observation_bounds(left, img, 0.002, 0.005)[1][0] == 0.0
     # ...and left alone with them, since the camera never saw past the board there

@@ -9,7 +9,7 @@ from visuotactile.grasping.failures import failure_class
 from visuotactile.grasping.mass import DENSITY, YCB_MASSES, object_mass
 from visuotactile.grasping.table import (gravity_from_plane, plane_from_camera_pose,
                                            plane_height, table_slab)
-from visuotactile.tabletop import camera_looking_at, stable_pose
+from visuotactile.tabletop import camera_looking_at
 
 
 @pytest.mark.parametrize("elevation", [30.0, 45.0])

@@ -1,5 +1,4 @@
 """The shipped networks: they load by name, and touch helps on meshes they never saw."""
-import numpy as np
 import pytest
 
 from visuotactile.dataset.build import BuildConfig, build_dataset, mesh_specs
