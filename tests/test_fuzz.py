@@ -10,6 +10,7 @@ import json
 import os
 import shutil
 import tempfile
+import warnings
 from pathlib import Path
 
 import h5py
@@ -82,11 +83,16 @@ def test_mesh_readers_on_mutated_bytes(tmp_path, data, ext):
     trimesh.creation.icosphere(1, radius=0.05).export(good)
     path = tmp_path / f"m{ext}"
     path.write_bytes(mutate(good.read_bytes(), data.draw))
-    try:
-        mesh = read_mesh(path)
-    except InputError:
-        return
-    assert len(mesh.faces) > 0 and np.isfinite(mesh.vertices).all()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            mesh = read_mesh(path)
+        except InputError:
+            mesh = None
+    # a damaged file gets one clear error, not numpy's warnings before it
+    assert [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)] == []
+    if mesh is not None:
+        assert len(mesh.faces) > 0 and np.isfinite(mesh.vertices).all()
 
 
 finite = st.floats(-3, 3, allow_nan=False, width=32)

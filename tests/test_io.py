@@ -206,6 +206,12 @@ def test_mesh_errors(tmp_path, points):
                                       "f 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n")
     with pytest.raises(InputError, match="1 of 4 vertices have non-finite"):
         read_mesh(tmp_path / "nan.obj")
+    # one bit flipped in a float of a binary STL: finite, but no object is that large
+    box = trimesh.creation.box((0.05, 0.05, 0.05))
+    box.vertices[2, 1] = 3e37
+    box.export(tmp_path / "huge.stl")
+    with pytest.raises(InputError, match=r"vertex coordinate is 3e\+37, beyond 1e\+06"):
+        read_mesh(tmp_path / "huge.stl")
     with pytest.raises(InputError, match=r"\.glb"):
         write_mesh(tmp_path / "m.glb", trimesh.creation.box())
     with pytest.raises(InputError, match="trimesh.Trimesh"):

@@ -58,6 +58,7 @@ __all__ = [
     "write_text_atomic",
     "CLOUD_FORMATS",
     "MESH_FORMATS",
+    "MAX_COORDINATE",
     "MESH_ENCODINGS",
     "encode_mesh",
     "read_cloud",
@@ -531,6 +532,10 @@ def write_cloud(path, points) -> Path:
 
 # ---------------------------------------------------------------------------- meshes
 
+#: the largest vertex coordinate :func:`read_mesh` accepts (1 km in millimetres)
+MAX_COORDINATE = 1e6
+
+
 def read_mesh(path) -> trimesh.Trimesh:
     """Read a triangle mesh, as it is in the file (no centring or scaling).
 
@@ -551,14 +556,18 @@ def read_mesh(path) -> trimesh.Trimesh:
     ------
     InputError
         If the file is missing, has an unknown extension, cannot be parsed, has no
-        triangles, or has non-finite vertex coordinates.
+        triangles, or has non-finite vertex coordinates or ones beyond
+        :data:`MAX_COORDINATE`.
     """
     path = _existing_file(path)
     ext = _extension(path, MESH_FORMATS, "mesh")
     try:
         # process=False keeps non-finite vertices so that they can be reported below
-        # instead of being dropped silently by trimesh's processing
-        loaded = trimesh.load_mesh(path, file_type=ext[1:], process=False)
+        # instead of being dropped silently by trimesh's processing; numpy's warnings about
+        # them (the STL reader casts a NaN while it groups vertices) would only precede
+        # that report
+        with np.errstate(invalid="ignore", over="ignore"):
+            loaded = trimesh.load_mesh(path, file_type=ext[1:], process=False)
     except Exception as exc:  # parsers raise assorted errors on corrupt input
         detail = one_line(exc, 160)
         raise InputError(f"{path}: cannot read as a {ext[1:].upper()} mesh "
@@ -574,6 +583,12 @@ def read_mesh(path) -> trimesh.Trimesh:
         bad = int((~np.isfinite(vertices).all(axis=1)).sum())
         raise InputError(f"{path}: {bad} of {len(vertices)} vertices have non-finite "
                          "coordinates; expected finite x, y, z")
+    if np.abs(vertices).max() > MAX_COORDINATE:
+        # a flipped bit in a float makes such a value; trimesh's vertex merging would
+        # overflow on it and join vertices that have nothing in common
+        raise InputError(f"{path}: a vertex coordinate is {np.abs(vertices).max():.3g}, beyond "
+                         f"{MAX_COORDINATE:.0e}; expected an object's size in metres or "
+                         "millimetres (a damaged file?)")
     if faces.ndim != 2 or faces.shape[1] != 3 or faces.min() < 0 \
             or faces.max() >= len(vertices):
         raise InputError(f"{path}: its faces refer to vertices it does not have (damaged "
