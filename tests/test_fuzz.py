@@ -69,12 +69,16 @@ def valid_clouds(tmp_path_factory):
 def test_cloud_readers_on_mutated_bytes(valid_clouds, tmp_path, data, ext):
     path = tmp_path / f"m{ext}"   # overwritten by every example
     path.write_bytes(mutate(valid_clouds[ext], data.draw))
-    try:
-        pts = read_cloud(path)
-    except InputError as exc:
-        assert "\n" not in str(exc).strip() or ext == ".pcd"
-        return
-    assert isinstance(pts, np.ndarray) and pts.ndim == 2 and pts.shape[1] == 3
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            pts = read_cloud(path)
+        except InputError as exc:
+            assert "\n" not in str(exc).strip() or ext == ".pcd"
+            pts = None
+    assert [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)] == []
+    if pts is not None:
+        assert isinstance(pts, np.ndarray) and pts.ndim == 2 and pts.shape[1] == 3
 
 
 @given(data=st.data(), ext=st.sampled_from([".stl", ".ply", ".obj"]))

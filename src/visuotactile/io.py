@@ -333,7 +333,10 @@ def _parse_cloud(data: bytes, ext: str, label: str) -> np.ndarray:
             detail = one_line(exc, 160)
             raise InputError(f"{label}: cannot read as a {ext[1:].upper()} point cloud "
                              f"({type(exc).__name__}: {detail})") from exc
-    return np.ascontiguousarray(points, dtype=np.float64)
+    # a signalling NaN (a damaged float32) raises numpy's "invalid" flag as it widens; it
+    # stays NaN, and complete() drops non-finite points with its own warning
+    with np.errstate(invalid="ignore"):
+        return np.ascontiguousarray(points, dtype=np.float64)
 
 
 #: PLY's scalar property types -> numpy's (the PLY specification, Turk 1994)
