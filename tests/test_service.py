@@ -226,7 +226,7 @@ def test_bad_multipart_requests_are_named(client, view, tmp_path):
     cases = [
         ({"depth": ("d.npy", cloud), "color": ("c.png", b"x")}, 400, "unknown part(s) 'color'"),
         ({"tactile": ("t.npy", cloud)}, 400, "needs one of the parts 'depth'"),
-        ({"depth": ("d.npy", cloud), "depth_image": ("i.png", b"x")}, 400, "needs one of"),
+        ({"depth": ("d.npy", cloud), "depth_image": ("i.png", b"x")}, 400, "; it has both"),
         ({"depth": ("cloud.las", cloud)}, 415, "part 'depth' (file name 'cloud.las')"),
         ({"depth": ("d.npy", b"junk")}, 400, "part 'depth': cannot read as a .npy"),
         ({"depth_image": ("i.png", b"x")}, 400, "needs part 'intrinsics'"),
@@ -355,6 +355,33 @@ def test_health_and_methods(client):
     assert "surface" in methods["cnn"]["python_options"] and methods["gpis"]["summary"]
     r = client.get("/nowhere")
     assert r.status_code == 404 and r.json() == {"error": "Not Found"}
+    r = client.delete("/complete")
+    assert r.status_code == 405 and r.headers["allow"] == "POST"
+
+
+def test_the_openapi_schema_describes_what_complete_takes_and_answers(client, view, tmp_path):
+    from visuotactile.service import MESH_CONTENT_TYPES, PARTS, QUERY_PARAMETERS
+
+    op = client.get("/openapi.json").json()["paths"]["/complete"]["post"]
+    params = {p["name"]: p for p in op["parameters"]}
+    assert list(params) == list(QUERY_PARAMETERS)
+    assert {"cnn", "convex-hull"} <= set(params["method"]["schema"]["enum"])
+    assert params["format"]["schema"]["enum"] == list(MESH_CONTENT_TYPES)
+    body = op["requestBody"]["content"]
+    assert {"application/x-ply", "application/x-pcd", "application/octet-stream"} <= set(body)
+    assert list(body["multipart/form-data"]["schema"]["properties"]) == list(PARTS)
+    assert set(op["responses"]["200"]["content"]) == set(MESH_CONTENT_TYPES.values())
+    assert {"400", "413", "415", "422", "503"} <= set(op["responses"])
+    # what the schema says is what the service does: every enum value of a parameter is taken
+    ply = cloud_bytes(view[0], ".ply", tmp_path)
+    for fmt in params["format"]["schema"]["enum"]:
+        r = client.post(f"/complete?method=partial&format={fmt}", content=ply,
+                        headers={"content-type": "application/x-ply"})
+        assert r.status_code == 200 and r.headers["content-type"] == MESH_CONTENT_TYPES[fmt]
+    for report in params["report"]["schema"]["enum"]:
+        r = client.post(f"/complete?method=partial&report={report}", content=ply,
+                        headers={"content-type": "application/x-ply"})
+        assert r.status_code == 200
 
 
 def test_the_server_still_answers_after_garbage(client, view, tmp_path):

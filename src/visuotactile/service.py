@@ -59,7 +59,7 @@ from . import __version__, io
 from .errors import InputError, one_line
 
 __all__ = ["create_app", "serve", "run_cli", "ServiceConfig", "parse_query", "read_view",
-           "CLOUD_CONTENT_TYPES", "MESH_CONTENT_TYPES"]
+           "complete_openapi", "CLOUD_CONTENT_TYPES", "MESH_CONTENT_TYPES"]
 
 log = logging.getLogger("visuotactile.service")
 
@@ -188,6 +188,87 @@ def _flag(params, name: str) -> bool:
     if text not in _TRUE + _FALSE:
         raise ServiceError(f"{name} must be true or false; got {params[name]!r}")
     return text in _TRUE
+
+
+def complete_openapi(methods, network_methods) -> dict:
+    """The OpenAPI description of ``POST /complete``, which FastAPI cannot infer.
+
+    The handler reads the raw body (a cloud in one of several formats, or a multipart form),
+    so its query parameters, bodies and answers are written out here from the same
+    constants :func:`parse_query` and :func:`read_view` check against: ``/docs`` then shows
+    a usable form, and a client generated from ``/openapi.json`` knows what to send.
+
+    Parameters
+    ----------
+    methods : collection of str
+        The methods served.
+    network_methods : collection of str
+        Those that run a network.
+
+    Returns
+    -------
+    dict
+        ``parameters``, ``requestBody`` and ``responses`` of the operation (FastAPI's
+        ``openapi_extra``).
+    """
+    flag = {"type": "string", "enum": list(_TRUE + _FALSE), "default": "false"}
+    networks = ", ".join(network_methods)
+    parameters = [
+        ("method", {"type": "string", "enum": sorted(methods), "default": "cnn"},
+         "the completion method"),
+        ("format", {"type": "string", "enum": list(MESH_CONTENT_TYPES), "default": "ply"},
+         "the answer's mesh format"),
+        ("cloud_format", {"type": "string", "enum": [e[1:] for e in io.CLOUD_FORMATS]},
+         "the body's cloud format, for a body sent as application/octet-stream"),
+        ("symmetric", flag, f"average the network over the grid's 8 mirror images ({networks})"),
+        ("depth_scale", {"type": "number", "exclusiveMinimum": 0},
+         "a depth image's metres per unit (default: 0.001 for integer pixels, 1 for float)"),
+        ("report", {"type": "string", "enum": list(REPORTS), "default": "summary"},
+         "full: the X-Report header also checks the mesh's watertightness and volume"),
+        ("next_move", flag, f"the report's next_move is the guarded move to make next ({networks})"),
+        ("candidates", {"type": "integer", "minimum": 1, "maximum": MAX_CANDIDATES,
+                        "default": 64}, "candidate moves weighed, with next_move=true"),
+    ]
+    binary = {"type": "string", "format": "binary"}
+    # an empty body is refused: the view is the body
+    body = dict(binary, minLength=1)
+    content = {ct: {"schema": body} for ct in CLOUD_CONTENT_TYPES}
+    content["application/octet-stream"] = {"schema": body}
+    parts = {"depth": "the depth cloud (PLY, PCD, NPY, XYZ or CSV; by file name or part type)",
+             "tactile": "the touches, a cloud in the camera frame (optional)",
+             "depth_image": "a depth image (PNG, NPY or TIFF), instead of depth",
+             "intrinsics": "the depth image's camera: JSON or a ROS CameraInfo YAML",
+             "mask": "the object's pixels in the depth image (optional)"}
+    content["multipart/form-data"] = {"schema": {
+        "type": "object",
+        "properties": {name: dict(binary, description=text) for name, text in parts.items()},
+        # a cloud, or a depth image with its camera; never both
+        "oneOf": [{"required": ["depth"], "not": {"required": ["depth_image"]}},
+                  {"required": ["depth_image", "intrinsics"], "not": {"required": ["depth"]}}]}}
+    error = {"application/json": {"schema": {
+        "type": "object", "properties": {"error": {"type": "string"}}, "required": ["error"]}}}
+    return {
+        "parameters": [{"name": name, "in": "query", "required": False, "schema": schema,
+                        "description": text} for name, schema, text in parameters],
+        "requestBody": {"required": True, "content": content,
+                        "description": "one view: a depth cloud as the body, or a multipart "
+                                       "form with a cloud or a depth image and its intrinsics"},
+        "responses": {
+            "200": {"description": "the completed mesh; the report (grid, mesh, timings, "
+                                   "warnings) is compact JSON in the X-Report header",
+                    "headers": {"X-Report": {"schema": {"type": "string"}}},
+                    "content": {ct: {"schema": binary} for ct in MESH_CONTENT_TYPES.values()}},
+            "400": {"description": "the view cannot be read or completed", "content": error},
+            "413": {"description": "the body is over the service's max_body_mb",
+                    "content": error},
+            "415": {"description": "a content type the service does not take",
+                    "content": error},
+            "422": {"description": "the completion is empty", "content": error},
+            "503": {"description": "max_concurrent completions in progress; see Retry-After",
+                    "headers": {"Retry-After": {"schema": {"type": "integer"}}},
+                    "content": error},
+        },
+    }
 
 
 def parse_query(params, methods, network_methods) -> Query:
@@ -359,7 +440,8 @@ def _read_form(form, query: Query) -> View:
     has_cloud, has_image = "depth" in form, "depth_image" in form
     if has_cloud == has_image:
         raise ServiceError("a multipart request needs one of the parts 'depth' (a cloud) or "
-                           "'depth_image' (with 'intrinsics')")
+                           "'depth_image' (with 'intrinsics')"
+                           + ("; it has both" if has_cloud else ""))
     tactile = tactile_name = None
     if "tactile" in form:
         part = form["tactile"]
@@ -700,7 +782,8 @@ def create_app(config: Optional[ServiceConfig] = None, **settings):
 
     @app.exception_handler(StarletteHTTPException)
     async def _http_error(request, exc):        # 404, 405: the same JSON as ours
-        return _error(exc.status_code, one_line(exc.detail))
+        # with the exception's headers: a 405 says in Allow what the path takes (RFC 9110)
+        return _error(exc.status_code, one_line(exc.detail), getattr(exc, "headers", None))
 
     @app.get("/health")
     async def health():
@@ -720,7 +803,9 @@ def create_app(config: Optional[ServiceConfig] = None, **settings):
         return {"methods": [dict(cards[m], available=m not in state.unavailable)
                             for m in state.methods]}
 
-    @app.post("/complete")
+    # response_class: the answer is a mesh file, not FastAPI's default JSON
+    @app.post("/complete", response_class=Response,
+              openapi_extra=complete_openapi(state.methods, state.network_methods))
     async def complete(request: Request):
         """Complete the view in the body (see the module docstring); the mesh comes back."""
         if state.in_flight >= config.max_concurrent:
