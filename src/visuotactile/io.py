@@ -586,16 +586,17 @@ def read_mesh(path) -> trimesh.Trimesh:
         bad = int((~np.isfinite(vertices).all(axis=1)).sum())
         raise InputError(f"{path}: {bad} of {len(vertices)} vertices have non-finite "
                          "coordinates; expected finite x, y, z")
-    if np.abs(vertices).max() > MAX_COORDINATE:
-        # a flipped bit in a float makes such a value; trimesh's vertex merging would
-        # overflow on it and join vertices that have nothing in common
-        raise InputError(f"{path}: a vertex coordinate is {np.abs(vertices).max():.3g}, beyond "
-                         f"{MAX_COORDINATE:.0e}; expected an object's size in metres or "
-                         "millimetres (a damaged file?)")
     if faces.ndim != 2 or faces.shape[1] != 3 or faces.min() < 0 \
             or faces.max() >= len(vertices):
         raise InputError(f"{path}: its faces refer to vertices it does not have (damaged "
                          f"file; {len(vertices)} vertices, face indices up to {faces.max()})")
+    largest = float(np.abs(vertices).max())
+    if largest > MAX_COORDINATE:
+        # a flipped bit in a float makes such a value; trimesh's vertex merging would
+        # overflow on it and join vertices that have nothing in common
+        raise InputError(f"{path}: a vertex coordinate is {largest:.3g}, beyond "
+                         f"{MAX_COORDINATE:.0e}; expected an object's size in metres or "
+                         "millimetres (a damaged file?)")
     return trimesh.Trimesh(vertices=vertices, faces=faces, process=True)
 
 

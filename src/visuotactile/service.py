@@ -234,9 +234,14 @@ def complete_openapi(methods, network_methods) -> dict:
     body = dict(binary, minLength=1)
     content = {ct: {"schema": body} for ct in CLOUD_CONTENT_TYPES}
     content["application/octet-stream"] = {"schema": body}
-    parts = {"depth": "the depth cloud (PLY, PCD, NPY, XYZ or CSV; by file name or part type)",
+    from .depth_image import DEPTH_IMAGE_FORMATS
+
+    def names(formats):
+        return ", ".join(e[1:].upper() for e in formats)
+
+    parts = {"depth": f"the depth cloud ({names(io.CLOUD_FORMATS)}; by file name or part type)",
              "tactile": "the touches, a cloud in the camera frame (optional)",
-             "depth_image": "a depth image (PNG, NPY or TIFF), instead of depth",
+             "depth_image": f"a depth image ({names(DEPTH_IMAGE_FORMATS)}), instead of depth",
              "intrinsics": "the depth image's camera: JSON or a ROS CameraInfo YAML",
              "mask": "the object's pixels in the depth image (optional)"}
     content["multipart/form-data"] = {"schema": {

@@ -109,7 +109,7 @@ def test_on_a_table_moves_are_level_and_start_above_it():
 
 def test_on_a_table_contacts_are_on_the_object_and_the_hand_stays_above():
     from visuotactile.hand import ObjectCollider
-    from visuotactile.sensing.guarded_touch import (guarded_moves)
+    from visuotactile.sensing.guarded_touch import guarded_moves
 
     box, camera, table = _box_on_table()
     collider = ObjectCollider(box)
